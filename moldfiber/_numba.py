@@ -1,0 +1,26 @@
+"""One home for the numba settings of every kernel in moldfiber.
+
+Kernels take only arrays and scalars. ``jit`` is for serial point kernels,
+``pjit`` for the field loops that run over points with ``prange``.
+``fastmath`` stays off: the kernels are checked against their numpy twins
+to 1e-12 and reassociation would cost reproducibility for little speed.
+"""
+
+import numba
+
+jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+
+
+def pjit(func):
+    """Compile a parallel field kernel (``prange`` over points)."""
+    return numba.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")(func)
+
+
+prange = numba.prange
+
+
+def set_threads(n: int | None) -> int:
+    """Set the number of numba threads (None: all cores); return the previous count."""
+    old = numba.get_num_threads()
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS if n is None else int(n))
+    return old
