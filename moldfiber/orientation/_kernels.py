@@ -1,10 +1,14 @@
 """Numba kernels: the orientation rate of one point and of whole fields.
 
+The rate is evaluated in the principal frame of A (``A = R diag(lam) R^T``),
+where A is diagonal, every closure reduces to six moduli, the RSC terms
+``L4`` and ``M4`` touch only the diagonal and the pARD tensor C is diagonal:
+``L`` is rotated in once and the rate rotated out once.
+
 A model is one or two packed parameter rows ``P`` (see ``models``); with
 ``flowdep`` the rate is the flow-dependent blend of seed eq. 44,
 ``2 (Mz - 0.5) f(P[1]) + 2 (1 - Mz) f(P[0])`` with Mz clipped below at 0.5,
-and a branch of zero weight is not evaluated. The eigen-decomposition and
-``A4:D`` are computed once per point and shared by both branches.
+and a branch of zero weight is not evaluated.
 """
 
 import numpy as np
@@ -12,167 +16,126 @@ import numpy as np
 from .._numba import jit, pjit, prange
 from ..tensors import eigh_point
 from ..tensors import matmul as _matmul
-from .closures import NEEDS_EIG, contract_point
+from .closures import apply_moduli, closure_moduli
 from .flowtype import mz_point
-from .models import B1, B2, B3, B4, B5, C_ARD, C_ISO, C_NONE, C_PRINCIPAL, CI, CKIND, D1, DIFF_ARD, DIFF_MRD
-from .models import DIFF_NONE, DKIND, KAPPA, XI
+from .models import B1, B2, B3, B4, B5, C_ARD, C_ISO, C_NONE, C_PRINCIPAL, CI, CKIND, D1, DIFF_ARD
+from .models import DIFF_MRD, DIFF_NONE, DKIND, KAPPA, XI
 
-NWORK = 17  # (NWORK, 3, 3) work array per thread; 0-5 are the closure's scratch
-_NEEDS_EIG = np.array(sorted(NEEDS_EIG), dtype=np.int64)
+NWORK = 12  # (NWORK, 3, 3) work array per thread
 
 
 @jit
-def _rsc_correction(lam, R, X, A4X, out):
-    """``out = L4:X - M4:(A4:X) = sum_k e_k e_k (lam_k X_kk - (A4:X)_kk)`` in the frame of A."""
+def _diffusion_tensor(P, lam, Dh, gd, C):
+    """The rotary diffusion tensor C of a branch in the principal frame."""
     for i in range(3):
         for j in range(3):
-            out[i, j] = 0.0
-    for k in range(3):
-        xk = 0.0
-        yk = 0.0
+            C[i, j] = 0.0
+    ck = P[CKIND]
+    if ck == C_ISO:
         for i in range(3):
-            for j in range(3):
-                xk += R[i, k] * X[i, j] * R[j, k]
-                yk += R[i, k] * A4X[i, j] * R[j, k]
-        s = lam[k] * xk - yk
+            C[i, i] = P[CI]
+    elif ck == C_PRINCIPAL:
         for i in range(3):
-            for j in range(3):
-                out[i, j] += s * R[i, k] * R[j, k]
-
-
-@jit
-def _branch_needs_eig(P):
-    return P[KAPPA] != 1.0 or P[CKIND] == C_PRINCIPAL
-
-
-@jit
-def _diffusion_tensor(P, a, D, gd, lam, R, C, tmp):
-    """The rotary diffusion tensor C of a branch (non-isotropic kinds)."""
-    if P[CKIND] == C_PRINCIPAL:
-        for i in range(3):
-            for j in range(3):
-                C[i, j] = P[CI] * (P[D1] * R[i, 0] * R[j, 0] + P[D1 + 1] * R[i, 1] * R[j, 1]
-                                   + P[D1 + 2] * R[i, 2] * R[j, 2])
-    else:  # C_ARD
-        _matmul(a, a, tmp)
+            C[i, i] = P[CI] * P[D1 + i]
+    elif ck == C_ARD:
         g1 = 1.0 / gd if gd > 0.0 else 0.0
         for i in range(3):
             for j in range(3):
-                dd = D[i, 0] * D[0, j] + D[i, 1] * D[1, j] + D[i, 2] * D[2, j]
-                C[i, j] = (P[B2] * a[i, j] + P[B3] * tmp[i, j] + P[B4] * D[i, j] * g1
-                           + P[B5] * dd * g1 * g1)
-            C[i, i] += P[B1]
+                dd = Dh[i, 0] * Dh[0, j] + Dh[i, 1] * Dh[1, j] + Dh[i, 2] * Dh[2, j]
+                C[i, j] = P[B4] * Dh[i, j] * g1 + P[B5] * dd * g1 * g1
+            C[i, i] += P[B1] + P[B2] * lam[i] + P[B3] * lam[i] * lam[i]
 
 
 @jit
-def _add_branch(P, wgt, closure, a, D, gd, lam, R, A4D, Q, have_q, out, wk):
-    """Add ``wgt`` times the kappa-dependent part of one branch to ``out``.
+def _retarded(kappa, lam, X, A4X, out):
+    """``T_kappa(X) = A4:X + (1 - kappa)(L4:X - M4:(A4:X))``: only the diagonal changes."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A4X[i, j]
+        out[i, i] = kappa * A4X[i, i] + (1.0 - kappa) * lam[i] * X[i, i]
+
+
+@jit
+def _add_branch(P, wgt, Md, Mo, lam, Dh, gd, A4D, out, wk):
+    """Add ``wgt`` times the parameter-dependent part of one branch to ``out``.
 
     The common part ``W A - A W + xi (D A + A D)`` is added by the caller.
-    ``Q`` holds ``L4:D - M4:(A4:D)`` once ``have_q`` is True; returns ``have_q``.
     """
     xi = P[XI]
     kappa = P[KAPPA]
-    if kappa != 1.0 and not have_q:
-        _rsc_correction(lam, R, D, A4D, Q)
-        have_q = True
+    T, C, A4C = wk[6], wk[7], wk[8]
+    _retarded(kappa, lam, Dh, A4D, T)
     for i in range(3):
         for j in range(3):
-            t = A4D[i, j]
-            if kappa != 1.0:
-                t += (1.0 - kappa) * Q[i, j]
-            out[i, j] -= 2.0 * xi * wgt * t
+            out[i, j] -= 2.0 * xi * wgt * T[i, j]
     ck = P[CKIND]
     dk = P[DKIND]
     if ck == C_NONE or dk == DIFF_NONE or gd == 0.0:
-        return have_q
+        return
     g = wgt * gd
-    if ck == C_ISO:
-        f = 2.0 * P[CI] * g * (kappa if dk == DIFF_ARD else 1.0)
-        for i in range(3):
-            for j in range(3):
-                out[i, j] -= 3.0 * f * a[i, j]
-            out[i, i] += f
-        return have_q
-    C, A4C, QC, MC, CA = wk[11], wk[12], wk[13], wk[14], wk[15]
-    _diffusion_tensor(P, a, D, gd, lam, R, C, wk[16])
+    _diffusion_tensor(P, lam, Dh, gd, C)
     trC = C[0, 0] + C[1, 1] + C[2, 2]
     if dk == DIFF_MRD:
         for i in range(3):
             for j in range(3):
-                out[i, j] += 2.0 * g * (C[i, j] - trC * a[i, j])
-        return have_q
-    contract_point(closure, a, C, lam, R, A4C, wk)
-    if kappa != 1.0:
-        _rsc_correction(lam, R, C, A4C, QC)
-        # M4:C = sum_k e_k e_k C_kk
-        for i in range(3):
-            for j in range(3):
-                MC[i, j] = 0.0
-        for k in range(3):
-            ck_ = 0.0
-            for i in range(3):
-                for j in range(3):
-                    ck_ += R[i, k] * C[i, j] * R[j, k]
-            for i in range(3):
-                for j in range(3):
-                    MC[i, j] += ck_ * R[i, k] * R[j, k]
-    _matmul(C, a, CA)
+                out[i, j] += 2.0 * g * C[i, j]
+            out[i, i] -= 2.0 * g * trC * lam[i]
+        return
+    # ARD-RSC (seed eq. 30); M4:C is the diagonal of C in this frame
+    apply_moduli(Md, Mo, C, A4C)
+    _retarded(kappa, lam, C, A4C, T)
     for i in range(3):
         for j in range(3):
-            t4 = A4C[i, j]
             cc = C[i, j]
-            if kappa != 1.0:
-                t4 += (1.0 - kappa) * QC[i, j]
-                cc -= (1.0 - kappa) * MC[i, j]
-            out[i, j] += g * (2.0 * cc - 2.0 * kappa * trC * a[i, j] - 5.0 * (CA[i, j] + CA[j, i])
-                              + 10.0 * t4)
-    return have_q
+            if i == j:
+                cc = kappa * cc - kappa * trC * lam[i]
+            out[i, j] += g * (2.0 * cc - 5.0 * C[i, j] * (lam[i] + lam[j]) + 10.0 * T[i, j])
 
 
 @jit
 def rate_point(a, L, P, closure, flowdep, out, wk, lam, R):
-    """dA/dt of one point. ``a`` (3, 3), ``L`` (3, 3) 1/s, ``P`` (2, NPAR), ``out`` (3, 3)."""
-    D, W, A4D, Q, DA = wk[6], wk[7], wk[8], wk[9], wk[10]
+    """dA/dt of one point. ``a`` (3, 3), ``L`` (3, 3) 1/s, ``P`` (2, NPAR), ``out`` (3, 3).
+
+    ``wk`` is a (NWORK, 3, 3) work array, ``lam`` (3,) and ``R`` (3, 3) receive
+    the eigen-pairs of ``a``.
+    """
+    Lh, tmp, Md, Mo, A4D, Rh = wk[0], wk[1], wk[2], wk[3], wk[4], wk[5]
+    eigh_point(a, lam, R, tmp)
+    _matmul(L, R, tmp)
+    _matmul(R.T, tmp, Lh)
     dd = 0.0
     for i in range(3):
         for j in range(3):
-            D[i, j] = 0.5 * (L[i, j] + L[j, i])
-            W[i, j] = 0.5 * (L[i, j] - L[j, i])
-            dd += D[i, j] * D[i, j]
+            d = 0.5 * (Lh[i, j] + Lh[j, i])
+            dd += d * d
     gd = np.sqrt(2.0 * dd)
     ws = 1.0
     we = 0.0
     if flowdep:
-        mz = mz_point(L, True)
+        mz = mz_point(Lh, True)
         ws = 2.0 * (1.0 - mz)
         we = 2.0 * (mz - 0.5)
-    need = False
-    for c in _NEEDS_EIG:
-        if closure == c:
-            need = True
-    if ws > 0.0 and _branch_needs_eig(P[0]):
-        need = True
-    if we > 0.0 and _branch_needs_eig(P[1]):
-        need = True
-    if need:
-        eigh_point(a, lam, R, wk[0])
-    contract_point(closure, a, D, lam, R, A4D, wk)
-    xi = P[0, XI]
-    _matmul(D, a, DA)
+    # Dh (symmetric part of Lh) is kept in tmp
+    Dh = tmp
     for i in range(3):
         for j in range(3):
-            wa = W[i, 0] * a[0, j] + W[i, 1] * a[1, j] + W[i, 2] * a[2, j]
-            aw = a[i, 0] * W[0, j] + a[i, 1] * W[1, j] + a[i, 2] * W[2, j]
-            out[i, j] = wa - aw + xi * (DA[i, j] + DA[j, i])
-    have_q = False
-    if ws > 0.0:
-        have_q = _add_branch(P[0], ws, closure, a, D, gd, lam, R, A4D, Q, have_q, out, wk)
-    if we > 0.0:
-        have_q = _add_branch(P[1], we, closure, a, D, gd, lam, R, A4D, Q, have_q, out, wk)
+            Dh[i, j] = 0.5 * (Lh[i, j] + Lh[j, i])
+    closure_moduli(closure, lam, Md, Mo)
+    apply_moduli(Md, Mo, Dh, A4D)
+    xi = P[0, XI]
     for i in range(3):
-        for j in range(i + 1, 3):
-            s = 0.5 * (out[i, j] + out[j, i])
+        for j in range(3):
+            w = 0.5 * (Lh[i, j] - Lh[j, i])
+            Rh[i, j] = w * (lam[j] - lam[i]) + xi * Dh[i, j] * (lam[i] + lam[j])
+    if ws > 0.0:
+        _add_branch(P[0], ws, Md, Mo, lam, Dh, gd, A4D, Rh, wk)
+    if we > 0.0:
+        _add_branch(P[1], we, Md, Mo, lam, Dh, gd, A4D, Rh, wk)
+    # back to the lab frame, symmetric by construction
+    _matmul(Rh, R.T, Lh)
+    for i in range(3):
+        for j in range(i, 3):
+            s = R[i, 0] * Lh[0, j] + R[i, 1] * Lh[1, j] + R[i, 2] * Lh[2, j]
             out[i, j] = s
             out[j, i] = s
 

@@ -49,7 +49,7 @@ def _branch(P, A, A4, D, W, gd, closure):
 
 
 def rate_numpy(A, L, P, closure, flowdep):
-    """dA/dt by the plain formulas; arguments as for ``_kernels.rate_field``."""
+    """dA/dt by the plain formulas; ``closure`` is a closure name, the rest as for ``_kernels.rate_field``."""
     A = np.asarray(A, dtype=float)
     L = np.broadcast_to(np.asarray(L, dtype=float), A.shape)
     D = 0.5 * (L + np.swapaxes(L, -1, -2))

@@ -88,7 +88,7 @@ def rate(A, L, *, model, closure="ibof", backend="numba", **params):
     L = check_velocity_gradient(L)
     kin = resolve(model, closure, **params)
     if backend == "numpy":
-        return rate_numpy(A, L, kin.P, kin.closure, kin.flowdep)
+        return rate_numpy(A, L, kin.P, kin.closure_name, kin.flowdep)
     if backend != "numba":
         raise ValueError(f"unknown backend {backend!r}; valid backends: numba, numpy")
     Af, Lf, shape = batch(A, L)

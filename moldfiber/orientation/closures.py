@@ -1,10 +1,11 @@
 """Closure approximations ``A4 = A4(A)`` for the fourth-order orientation tensor.
 
-Kernels never build the 81 components of ``A4``: every model needs only the
-contraction ``A4 : X`` with a symmetric ``X`` (``D`` or the diffusion tensor
-``C``), which each closure gives in closed form. For a symmetrised dyad
-``S(p, q)`` of symmetric tensors, ``S(p, q) : X = [p (q:X) + q (p:X) +
-2 (p X q + q X p)] / 6``; the IBOF and linear closures are sums of such dyads.
+Kernels never build the 81 components of ``A4``. Every closure here is an
+isotropic function of A, so in the principal frame of A it has only the
+components ``A_iijj`` and ``A_ijij`` (:func:`closure_moduli`), and every model
+needs only ``A4 : X`` for a symmetric ``X``. The IBOF and linear closures are
+sums of symmetrised dyads ``S(p, q)`` of I, A and A^2, whose principal
+components follow in closed form.
 ``fourth_order`` (numpy) builds the full tensors for tests and users.
 
 References
@@ -20,17 +21,12 @@ from itertools import permutations
 import numpy as np
 
 from .._numba import jit
-from ..tensors import ddot as _ddot
-from ..tensors import invariants as _invariants
 from ..tensors import matmul as _matmul
 
 LINEAR, QUADRATIC, HYBRID, IBOF, ORF, ORW3 = range(6)
 
 #: Closure registry: user name -> kernel code.
 CLOSURES = {"linear": LINEAR, "quadratic": QUADRATIC, "hybrid": HYBRID, "ibof": IBOF, "orf": ORF, "orw3": ORW3}
-
-#: Closures that need the eigen-decomposition of A.
-NEEDS_EIG = {ORF, ORW3}
 
 # Chung & Kwon (2002) IBOF: beta3, beta4, beta6 as 5th-order polynomials in the
 # invariants II, III (21 coefficients each; order of terms in _ibof_terms).
@@ -102,30 +98,22 @@ def ibof_betas(II, III):
 
 
 @jit
-def _dyad_sum_contract(b1, b2, b3, b4, b5, b6, a, X, out, wk):
-    """out = sum of beta_k S(p_k, q_k) : X over (d,d) (d,a) (a,a) (d,a2) (a,a2) (a2,a2)."""
-    a2, Xa, aXa, Xa2, aXa2, a2Xa2 = wk[0], wk[1], wk[2], wk[3], wk[4], wk[5]
-    _matmul(a, a, a2)
-    _matmul(X, a, Xa)
-    _matmul(a, Xa, aXa)
-    _matmul(X, a2, Xa2)
-    _matmul(Xa.T, a2, aXa2)          # (X a)^T = a X for symmetric a, X
-    _matmul(a2, Xa2, a2Xa2)
-    trX = X[0, 0] + X[1, 1] + X[2, 2]
-    aX = _ddot(a, X)
-    a2X = _ddot(a2, X)
-    s = 1.0 / 6.0
+def _dyad_moduli(b1, b2, b3, b4, b5, b6, lam, Md, Mo):
+    """Principal-frame moduli of ``sum_k beta_k S(p_k, q_k)`` over the dyads
+    (d,d) (d,a) (a,a) (d,a2) (a,a2) (a2,a2): a fully symmetric A4 with
+    ``A_iiii = 3 H_ii`` and ``A_iijj = A_ijij = H_ij``."""
     for i in range(3):
-        for j in range(3):
-            d = 1.0 if i == j else 0.0
-            out[i, j] = s * (
-                b1 * (2.0 * trX * d + 4.0 * X[i, j])
-                + b2 * (d * aX + a[i, j] * trX + 2.0 * (Xa[i, j] + Xa[j, i]))
-                + b3 * (2.0 * a[i, j] * aX + 4.0 * aXa[i, j])
-                + b4 * (d * a2X + a2[i, j] * trX + 2.0 * (Xa2[i, j] + Xa2[j, i]))
-                + b5 * (a[i, j] * a2X + a2[i, j] * aX + 2.0 * (aXa2[i, j] + aXa2[j, i]))
-                + b6 * (2.0 * a2[i, j] * a2X + 4.0 * a2Xa2[i, j])
-            )
+        li = lam[i]
+        for j in range(i, 3):
+            lj = lam[j]
+            h = (2.0 * b1 + b2 * (li + lj) + 2.0 * b3 * li * lj + b4 * (li * li + lj * lj)
+                 + b5 * li * lj * (li + lj) + 2.0 * b6 * li * li * lj * lj) / 6.0
+            if i == j:
+                Md[i, i] = 3.0 * h
+                Mo[i, i] = 0.0
+            else:
+                Md[i, j] = Md[j, i] = h
+                Mo[i, j] = Mo[j, i] = h
 
 
 @jit
@@ -134,70 +122,79 @@ def _orth_terms(e1, e2):
 
 
 @jit
-def _orthotropic_contract(coef, lam, R, X, out, wk):
-    """A4 : X for an orthotropic closure, evaluated in the principal frame of A."""
+def _orthotropic_moduli(coef, lam, Md, Mo):
+    """Orthotropic fitted closure: A_iiii fitted, A_iijj from A_ijkk = A_ij."""
     t = _orth_terms(lam[0], lam[1])
-    Ad = wk[0, 0]  # 3 scalars of work memory: A1111, A2222, A3333
     for r in range(3):
         s = 0.0
         for k in range(10):
             s += coef[r, k] * t[k]
-        Ad[r] = s
-    # A2233, A1133, A1122 from A_ijkk = A_ij in the principal frame
-    f0 = lam[0] - Ad[0]
-    f1 = lam[1] - Ad[1]
-    f2 = lam[2] - Ad[2]
-    Aoff = wk[0, 1]
-    Aoff[0] = 0.5 * (f1 + f2 - f0)   # A2233 (pair 1,2)
-    Aoff[1] = 0.5 * (f0 + f2 - f1)   # A1133 (pair 0,2)
-    Aoff[2] = 0.5 * (f0 + f1 - f2)   # A1122 (pair 0,1)
-    Xh, tmp, Yh = wk[1], wk[2], wk[3]
-    _matmul(X, R, tmp)
-    _matmul(R.T, tmp, Xh)
+        Md[r, r] = s
+        Mo[r, r] = 0.0
+    f0 = lam[0] - Md[0, 0]
+    f1 = lam[1] - Md[1, 1]
+    f2 = lam[2] - Md[2, 2]
+    Md[1, 2] = Md[2, 1] = Mo[1, 2] = Mo[2, 1] = 0.5 * (f1 + f2 - f0)
+    Md[0, 2] = Md[2, 0] = Mo[0, 2] = Mo[2, 0] = 0.5 * (f0 + f2 - f1)
+    Md[0, 1] = Md[1, 0] = Mo[0, 1] = Mo[1, 0] = 0.5 * (f0 + f1 - f2)
+
+
+@jit
+def closure_moduli(closure, lam, Md, Mo):
+    """The closure in the principal frame of A (eigenvalues ``lam``, descending).
+
+    Every closure here is an isotropic function of A, so in the frame of A's
+    eigenvectors ``A4:X`` has ``(A4:X)_ii = sum_j Md_ij X_jj`` and
+    ``(A4:X)_ij = 2 Mo_ij X_ij`` (i != j): six numbers per tensor instead of 81.
+    """
+    if closure == IBOF:
+        II = lam[0] * lam[1] + lam[1] * lam[2] + lam[0] * lam[2]
+        III = lam[0] * lam[1] * lam[2]
+        b1, b2, b3, b4, b5, b6 = ibof_betas(II, III)
+        _dyad_moduli(b1, b2, b3, b4, b5, b6, lam, Md, Mo)
+    elif closure == LINEAR or closure == HYBRID:
+        f = 0.0
+        if closure == HYBRID:
+            f = 1.0 - 27.0 * lam[0] * lam[1] * lam[2]
+        _dyad_moduli(-3.0 / 35.0 * (1.0 - f), 6.0 / 7.0 * (1.0 - f), 0.0, 0.0, 0.0, 0.0, lam, Md, Mo)
+        for i in range(3):
+            for j in range(3):
+                Md[i, j] += f * lam[i] * lam[j]     # quadratic part a (a:X): no ijij term
+    elif closure == QUADRATIC:
+        for i in range(3):
+            for j in range(3):
+                Md[i, j] = lam[i] * lam[j]
+                Mo[i, j] = 0.0
+    elif closure == ORF:
+        _orthotropic_moduli(ORF_COEF, lam, Md, Mo)
+    else:
+        _orthotropic_moduli(ORW3_COEF, lam, Md, Mo)
+
+
+@jit
+def apply_moduli(Md, Mo, X, out):
+    """``out = A4:X`` in the principal frame from the moduli of :func:`closure_moduli`."""
     for i in range(3):
+        s = 0.0
         for j in range(3):
-            if i == j:
-                continue
-            pair = 3 - i - j  # (1,2)->0, (0,2)->1, (0,1)->2
-            Yh[i, j] = 2.0 * Aoff[pair] * Xh[i, j]
-    for i in range(3):
-        s = Ad[i] * Xh[i, i]
+            s += Md[i, j] * X[j, j]
+        out[i, i] = s
         for j in range(3):
             if j != i:
-                s += Aoff[3 - i - j] * Xh[j, j]
-        Yh[i, i] = s
-    _matmul(Yh, R.T, tmp)
-    _matmul(R, tmp, out)
+                out[i, j] = 2.0 * Mo[i, j] * X[i, j]
 
 
 @jit
 def contract_point(closure, a, X, lam, R, out, wk):
-    """``out = A4(a) : X`` for one point; ``lam``, ``R`` are the sorted eigen-pairs of ``a``
-    (only read by the orthotropic closures); ``wk`` is a (>= 6, 3, 3) work array."""
-    if closure == IBOF:
-        II, III = _invariants(a)
-        b1, b2, b3, b4, b5, b6 = ibof_betas(II, III)
-        _dyad_sum_contract(b1, b2, b3, b4, b5, b6, a, X, out, wk)
-    elif closure == LINEAR:
-        _dyad_sum_contract(-3.0 / 35.0, 6.0 / 7.0, 0.0, 0.0, 0.0, 0.0, a, X, out, wk)
-    elif closure == QUADRATIC or closure == HYBRID:
-        aX = _ddot(a, X)
-        if closure == QUADRATIC:
-            for i in range(3):
-                for j in range(3):
-                    out[i, j] = a[i, j] * aX
-        else:
-            II, III = _invariants(a)
-            f = 1.0 - 27.0 * III
-            _dyad_sum_contract(-3.0 / 35.0 * (1.0 - f), 6.0 / 7.0 * (1.0 - f), 0.0, 0.0, 0.0, 0.0,
-                               a, X, out, wk)
-            for i in range(3):
-                for j in range(3):
-                    out[i, j] += f * a[i, j] * aX
-    elif closure == ORF:
-        _orthotropic_contract(ORF_COEF, lam, R, X, out, wk)
-    else:
-        _orthotropic_contract(ORW3_COEF, lam, R, X, out, wk)
+    """``out = A4(a) : X`` in the lab frame for one point; ``lam``, ``R`` are the
+    eigen-pairs of ``a`` (descending, columns); ``wk`` is a (>= 4, 3, 3) work array."""
+    Md, Mo, Xh, Yh = wk[0], wk[1], wk[2], wk[3]
+    closure_moduli(closure, lam, Md, Mo)
+    _matmul(X, R, Yh)
+    _matmul(R.T, Yh, Xh)
+    apply_moduli(Md, Mo, Xh, Yh)
+    _matmul(Yh, R.T, Xh)
+    _matmul(R, Xh, out)
 
 
 # --------------------------------------------------------------------------
