@@ -61,11 +61,88 @@ def ddot(x, y):
 
 
 @jit
-def eigh_point(a, lam, R, w):
-    """Eigen-pairs of a symmetric 3x3 matrix by cyclic Jacobi rotations.
+def _rot(app, aqq, apq, arp, arq):
+    """One Jacobi rotation zeroing apq; returns the new entries and (c, s)."""
+    theta = (aqq - app) / (2.0 * apq)
+    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+    if theta < 0.0:
+        t = -t
+    c = 1.0 / np.sqrt(t * t + 1.0)
+    s = t * c
+    return app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq, c, s
 
-    Robust at repeated eigenvalues (``A = I/3`` gives the identity basis, a
-    fully aligned ``A`` a valid orthonormal basis) and accurate to a few ulp.
+
+@jit
+def _rotcols(R, p, q, c, s):
+    for k in range(3):
+        rkp = R[k, p]
+        rkq = R[k, q]
+        R[k, p] = c * rkp - s * rkq
+        R[k, q] = s * rkp + c * rkq
+
+
+@jit
+def _start_basis(a, R):
+    """Eigenvector estimate from the trigonometric eigenvalues and cross products.
+
+    Only a starting point for the Jacobi polish: where two eigenvalues are
+    close it may be poor, never invalid (an orthonormal basis, else identity).
+    """
+    a00, a11, a22, a01, a02, a12 = a[0, 0], a[1, 1], a[2, 2], a[0, 1], a[0, 2], a[1, 2]
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)
+    ok = False
+    if p2 > 0.0:
+        p = np.sqrt(p2 / 6.0)
+        det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+               + a02 * (a01 * a12 - b11 * a02))
+        r = min(1.0, max(-1.0, det / (2.0 * p * p * p)))
+        phi = np.arccos(r) / 3.0
+        l1 = q + 2.0 * p * np.cos(phi)
+        # eigenvector of l1: the longest cross product of two rows of (a - l1 I)
+        r0 = (a00 - l1, a01, a02)
+        r1 = (a01, a11 - l1, a12)
+        r2 = (a02, a12, a22 - l1)
+        best = 0.0
+        v0 = v1 = v2 = 0.0
+        for x, y in ((r0, r1), (r0, r2), (r1, r2)):
+            c0 = x[1] * y[2] - x[2] * y[1]
+            c1 = x[2] * y[0] - x[0] * y[2]
+            c2 = x[0] * y[1] - x[1] * y[0]
+            n = c0 * c0 + c1 * c1 + c2 * c2
+            if n > best:
+                best, v0, v1, v2 = n, c0, c1, c2
+        if best > 1e-24 * p2 * p2:
+            nrm = np.sqrt(best)
+            v0, v1, v2 = v0 / nrm, v1 / nrm, v2 / nrm
+            # any unit vector orthogonal to v, then the third by a cross product
+            if abs(v0) < 0.9:
+                u0, u1, u2 = 0.0, -v2, v1
+            else:
+                u0, u1, u2 = v2, 0.0, -v0
+            nu = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+            u0, u1, u2 = u0 / nu, u1 / nu, u2 / nu
+            R[0, 0], R[1, 0], R[2, 0] = v0, v1, v2
+            R[0, 1], R[1, 1], R[2, 1] = u0, u1, u2
+            R[0, 2], R[1, 2], R[2, 2] = v1 * u2 - v2 * u1, v2 * u0 - v0 * u2, v0 * u1 - v1 * u0
+            ok = True
+    if not ok:
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = 1.0 if i == j else 0.0
+    return ok
+
+
+@jit
+def eigh_point(a, lam, R, w):
+    """Eigen-pairs of a symmetric 3x3 matrix: analytic start, Jacobi polish.
+
+    The trigonometric eigenvalue and a cross product give the eigenvector of
+    the largest eigenvalue; cyclic Jacobi rotations on ``R^T a R`` then
+    converge to working precision. Jacobi makes it robust at repeated
+    eigenvalues (``A = I/3`` gives the identity basis, a fully aligned ``A`` a
+    valid orthonormal basis) and backward stable everywhere.
 
     Parameters
     ----------
@@ -74,42 +151,39 @@ def eigh_point(a, lam, R, w):
     R : (3, 3) output, column ``R[:, k]`` is the eigenvector of ``lam[k]``.
     w : (3, 3) work array.
     """
+    _start_basis(a, R)
+    # w = R^T a R, kept as its 6 unique entries
     for i in range(3):
         for j in range(3):
-            w[i, j] = a[min(i, j), max(i, j)]
-            R[i, j] = 1.0 if i == j else 0.0
-    for _sweep in range(20):
-        off = w[0, 1] * w[0, 1] + w[0, 2] * w[0, 2] + w[1, 2] * w[1, 2]
-        diag = w[0, 0] * w[0, 0] + w[1, 1] * w[1, 1] + w[2, 2] * w[2, 2]
-        if off <= 1e-36 * diag or off == 0.0:
+            w[i, j] = (a[min(i, 0), max(i, 0)] * R[0, j] + a[min(i, 1), max(i, 1)] * R[1, j]
+                       + a[min(i, 2), max(i, 2)] * R[2, j])
+    b00 = R[0, 0] * w[0, 0] + R[1, 0] * w[1, 0] + R[2, 0] * w[2, 0]
+    b11 = R[0, 1] * w[0, 1] + R[1, 1] * w[1, 1] + R[2, 1] * w[2, 1]
+    b22 = R[0, 2] * w[0, 2] + R[1, 2] * w[1, 2] + R[2, 2] * w[2, 2]
+    b01 = R[0, 0] * w[0, 1] + R[1, 0] * w[1, 1] + R[2, 0] * w[2, 1]
+    b02 = R[0, 0] * w[0, 2] + R[1, 0] * w[1, 2] + R[2, 0] * w[2, 2]
+    b12 = R[0, 1] * w[0, 2] + R[1, 1] * w[1, 2] + R[2, 1] * w[2, 2]
+    for _sweep in range(30):
+        # converged when every off-diagonal entry is below a few ulp of the diagonal:
+        # the backward error of the decomposition is then round-off
+        tol = 1e-16 * (abs(b00) + abs(b11) + abs(b22))
+        if abs(b01) <= tol and abs(b02) <= tol and abs(b12) <= tol:
             break
-        for p, q in ((0, 1), (0, 2), (1, 2)):
-            apq = w[p, q]
-            if apq == 0.0:
-                continue
-            theta = (w[q, q] - w[p, p]) / (2.0 * apq)
-            t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
-            if theta < 0.0:
-                t = -t
-            c = 1.0 / np.sqrt(t * t + 1.0)
-            s = t * c
-            for k in range(3):
-                wkp = w[k, p]
-                wkq = w[k, q]
-                w[k, p] = c * wkp - s * wkq
-                w[k, q] = s * wkp + c * wkq
-            for k in range(3):
-                wpk = w[p, k]
-                wqk = w[q, k]
-                w[p, k] = c * wpk - s * wqk
-                w[q, k] = s * wpk + c * wqk
-            for k in range(3):
-                rkp = R[k, p]
-                rkq = R[k, q]
-                R[k, p] = c * rkp - s * rkq
-                R[k, q] = s * rkp + c * rkq
-    for i in range(3):
-        lam[i] = w[i, i]
+        if abs(b01) > tol:
+            b00, b11, b02, b12, c, s = _rot(b00, b11, b01, b02, b12)
+            _rotcols(R, 0, 1, c, s)
+        b01 = 0.0
+        if abs(b02) > tol:
+            b00, b22, b01, b12, c, s = _rot(b00, b22, b02, b01, b12)
+            _rotcols(R, 0, 2, c, s)
+        b02 = 0.0
+        if abs(b12) > tol:
+            b11, b22, b01, b02, c, s = _rot(b11, b22, b12, b01, b02)
+            _rotcols(R, 1, 2, c, s)
+        b12 = 0.0
+    lam[0] = b00
+    lam[1] = b11
+    lam[2] = b22
     # insertion sort, descending, carrying the columns of R
     for i in range(1, 3):
         j = i
