@@ -160,6 +160,24 @@ def _rk4(f, y, t_end, n_steps, tol_real, counts):
     return y
 
 
+def integrate_history(A0, L, times, **kwargs):
+    """A at each of the increasing ``times`` (s), shape (len(times), ..., 3, 3).
+
+    Integrates segment by segment from t = 0 with :func:`integrate`
+    (``kwargs`` as there); a callable ``L(t)`` sees the absolute time.
+    """
+    times = np.asarray(times, dtype=float)
+    if times.ndim != 1 or np.any(np.diff(times) < 0) or (times.size and times[0] < 0):
+        raise ValueError("times must be a 1-D array of increasing times >= 0 s")
+    out, A, t0 = [], np.asarray(A0, dtype=float), 0.0
+    for t in times:
+        Lseg = (lambda s, _t0=t0: L(s + _t0)) if callable(L) else L
+        A = integrate(A, Lseg, t - t0, **kwargs)
+        out.append(A)
+        t0 = t
+    return np.stack(out)
+
+
 def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, method="dopri5",
               n_steps=None, max_steps=1_000_000, realizability_tol=1e-10, return_info=False, **params):
     """Integrate dA/dt = f(A, L) from ``A0`` over ``[0, t_end]`` at every point of a field.
