@@ -255,7 +255,7 @@ def project_point(a, lo, lam, R, w):
             lam[k] = 0.0
         s += lam[k]
     for k in range(3):
-        lam[k] /= s
+        lam[k] = lam[k] / s if s > 0.0 else 1.0 / 3.0
     for i in range(3):
         for j in range(3):
             a[i, j] = lam[0] * R[i, 0] * R[j, 0] + lam[1] * R[i, 1] * R[j, 1] + lam[2] * R[i, 2] * R[j, 2]

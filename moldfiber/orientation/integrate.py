@@ -85,7 +85,9 @@ def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_st
                         for q in range(7):
                             e += _E[q] * K[q, i, j]
                         sc = atol + rtol * max(abs(y[i, j]), abs(yt[i, j]))
-                        err = max(err, abs(h * e) / sc)
+                        v = abs(h * e) / sc
+                        if not v <= err:  # also catches NaN, which max() would drop
+                            err = v
                 if not np.isfinite(err):
                     err = 1e10
                 if err <= 1.0:
@@ -155,6 +157,9 @@ def _rk4(f, y, t_end, n_steps, tol_real, counts):
         k3 = f(t + h / 2, y + h / 2 * k2)
         k4 = f(t + h, y + h * k3)
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if not np.all(np.isfinite(y)):
+            raise RuntimeError(f"rk4 diverged at t = {t + h:g} s with n_steps={n_steps}: "
+                               "increase n_steps or use dopri5")
         realize_field(y, tol_real, counts)
         t += h
     return y
