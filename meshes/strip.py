@@ -1,0 +1,51 @@
+"""End-gated strip: L x W rectangle, melt enters through the whole edge x = 0.
+
+Analytic reference (DESIGN.md section 6): front ``x_f = Q t / (W H)``, gate
+pressure ``12 mu Q x_f / (W H^3)`` (Newtonian). Run
+``python meshes/strip.py --size 1e-3 --out strip.msh`` to look at it in gmsh.
+"""
+
+import gmsh
+
+THICKNESS = {"cavity": 2.0e-3}  # m
+
+
+def build(*, size=1.0e-3, L=0.1, W=0.01, structured=True):
+    """Draw the strip into the current gmsh model; return default thicknesses (m).
+
+    Parameters: ``size`` element size, ``L`` length, ``W`` width (m);
+    ``structured`` gives a transfinite mesh of right triangles (alternating
+    diagonals), otherwise a Delaunay mesh.
+    """
+    occ = gmsh.model.occ
+    s = occ.addRectangle(0.0, 0.0, 0.0, L, W)
+    occ.synchronize()
+    curves = [c for _, c in gmsh.model.getBoundary([(2, s)], oriented=False)]
+    gate = [c for c in curves if abs(gmsh.model.occ.getCenterOfMass(1, c)[0]) < 1e-12]
+    if structured:
+        nx, ny = max(1, round(L / size)), max(1, round(W / size))
+        for c in curves:
+            x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(1, c)
+            n = nx if abs(x1 - x0) > abs(y1 - y0) else ny
+            gmsh.model.mesh.setTransfiniteCurve(c, n + 1)
+        gmsh.model.mesh.setTransfiniteSurface(s, arrangement="Alternate")
+    else:
+        gmsh.option.setNumber("Mesh.MeshSizeMin", size)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+    gmsh.model.addPhysicalGroup(2, [s], name="cavity")
+    gmsh.model.addPhysicalGroup(1, gate, name="gate")
+    return dict(THICKNESS)
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--size", type=float, default=1.0e-3)
+    ap.add_argument("--out", default="strip.msh")
+    a = ap.parse_args()
+    gmsh.initialize()
+    build(size=a.size)
+    gmsh.model.mesh.generate(2)
+    gmsh.write(a.out)
+    gmsh.finalize()

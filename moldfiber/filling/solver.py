@@ -1,0 +1,325 @@
+"""The fill loop: pressure solve, kinematics, front advance, step after step.
+
+``fill(cavity, viscosity, ...)`` owns the time loop and the linear algebra;
+the physics it calls are the pure functions of :mod:`.hele_shaw`,
+:mod:`.gapwise` and :mod:`.front`. Each step is handed to ``callback`` as a
+:class:`FillStep` (the data the orientation transport needs), and the run
+returns a :class:`FillResult` with the histories.
+"""
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..orientation import manas_zloczower
+from . import front as fr
+from .gapwise import element_gradient, gap_averaged_shear_rate, layer_kinematics, layer_positions, nodal_average
+from .hele_shaw import PatternAssembler, element_matrices, fluidity, fluidity_exponent, stress_integrals
+from .linsolve import LinearSolver
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["FillSettings", "FillStep", "FillResult", "fill"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class FillSettings:
+    """Numerical settings of the fill (one home for their defaults).
+
+    Attributes
+    ----------
+    layers : int
+        Gap-wise layers (Chebyshev-clustered towards the walls).
+    steps : int
+        Target number of steps per fill: volume per step ``cavity / steps``,
+        but at most ``growth`` times the volume injected so far (and at least
+        1e-4 of the cavity), so the early, fast-changing fill is resolved.
+    growth : float
+        Largest step volume relative to the volume already injected.
+    linear_solver : str
+        ``"direct"`` (SuperLU), ``"amg"`` (pyamg + CG) or ``"auto"`` (AMG above 20000 unknowns).
+    picard_tol : float
+        Relative change of the fluidity that ends the Picard iteration.
+    picard_max : int
+        Picard iterations at most per step.
+    kinematics : bool
+        Compute layer velocities, L and Mz every step (off: pressure and front only).
+    max_steps : int
+        Safety limit on the number of steps.
+    """
+
+    layers: int = 20
+    steps: int = 100
+    growth: float = 0.25
+    linear_solver: str = "auto"
+    picard_tol: float = 1e-6
+    picard_max: int = 50
+    kinematics: bool = True
+    max_steps: int = 100000
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FillStep:
+    """State of one step, valid over ``[time, time + dt)``; arrays are nodes first, then layers.
+
+    ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
+    kinematics are set on wet nodes and are zero elsewhere).
+    """
+
+    index: int
+    time: float  # s
+    dt: float  # s
+    fill: np.ndarray  # (n,) fill fraction at the step start
+    filled: np.ndarray  # (n,) bool
+    wet: np.ndarray  # (n,) bool
+    pressure: np.ndarray  # (n,) Pa
+    grad_p: np.ndarray  # (n, 2) Pa/m
+    q: np.ndarray  # (n, 2) m^2/s, flow per unit width
+    dq: np.ndarray  # (n, 2, 2) 1/s * m, recovered dq_a/dx_b
+    z: np.ndarray  # (n, k) m, layer positions
+    u: np.ndarray | None  # (n, k, 3) m/s
+    L: np.ndarray | None  # (n, k, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
+    mz: np.ndarray | None  # (n, k) Manas-Zloczower number (unclipped)
+    shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
+    gate_pressure: float  # Pa
+    flow_rate: float  # m^3/s
+
+
+@dataclass(kw_only=True, eq=False)
+class FillResult:
+    """Histories and final fields of a fill."""
+
+    time_s: list = field(default_factory=list)
+    gate_pressure_Pa: list = field(default_factory=list)
+    flow_rate_m3s: list = field(default_factory=list)
+    injected_m3: list = field(default_factory=list)
+    filled_m3: list = field(default_factory=list)
+    fill_time: np.ndarray = None  # (n,) s, NaN where never filled
+    fill: np.ndarray = None  # (n,) final fill fraction
+    fill_time_s: float = float("nan")
+    filled_fraction: float = 0.0
+    short_shot: bool = False
+    unfilled_regions: list = field(default_factory=list)
+    n_solves: int = 0
+    n_steps: int = 0
+    solve_time_s: float = 0.0
+    kinematics_time_s: float = 0.0
+    max_mass_error: float = 0.0
+    max_pressure_Pa: float = 0.0
+
+
+def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None, max_pressure=np.inf,
+         end_time=np.inf, settings=FillSettings(), callback=None, progress=False) -> FillResult:
+    """Fill a cavity with a generalized-Newtonian melt (isothermal Hele-Shaw, control volumes).
+
+    Parameters
+    ----------
+    cavity : moldfiber.mesh.CavityMesh
+    viscosity : moldfiber.rheology.Viscosity
+    flow_rate : float, optional
+        Injection rate, m^3/s (one of flow_rate, gate_pressure, profile).
+    gate_pressure : float, optional
+        Injection pressure, Pa.
+    profile : sequence of (t, Q), optional
+        Piecewise-constant flow rate: Q (m^3/s) from time t (s) on.
+    max_pressure : float
+        Pressure limit, Pa: a rate-controlled fill switches to pressure control there.
+    end_time : float
+        Stop there (short shot if not full), s.
+    settings : FillSettings
+    callback : callable, optional
+        Called with each :class:`FillStep`.
+    progress : bool
+        Show a tqdm progress bar (fraction filled).
+    """
+    if sum(x is not None for x in (flow_rate, gate_pressure, profile)) != 1:
+        raise ValueError("give exactly one of flow_rate, gate_pressure, profile")
+    if profile is None and flow_rate is not None:
+        profile = [(0.0, flow_rate)]
+    if profile is not None:
+        profile = sorted((float(a), float(b)) for a, b in profile)
+        if profile[0][0] > 0 or any(q <= 0 for _, q in profile):
+            raise ValueError("flow-rate profile must start at t = 0 with positive rates (m^3/s)")
+    if gate_pressure is not None and not gate_pressure > 0:
+        raise ValueError(f"gate pressure must be positive (Pa), got {gate_pressure}")
+    m = cavity.mesh
+    t_el, n = m.t, m.p.shape[1]
+    K0, grads = element_matrices(m)
+    asm = PatternAssembler(t_el, K0)
+    W = fr.adjacency(t_el, K0, n)
+    active = fr.reachable(W, cavity.gate_nodes)
+    V, area = cavity.nodal_volumes(), cavity.element_areas()
+    cv_el = area * cavity.thickness / 3.0
+    b_el, b_node = 0.5 * cavity.thickness, 0.5 * cavity.nodal_thickness()
+    tab = stress_integrals(viscosity.shear_rate)
+    newtonian = viscosity.law == "newtonian"
+    zeta, _ = layer_positions(settings.layers)
+    S = fluidity(np.full(t_el.shape[1], 1e6), b_el, tab)
+    lin = LinearSolver(settings.linear_solver)
+    res = FillResult()
+    f = np.zeros(n)
+    fill_time = np.full(n, np.nan)
+    gate, gw = cavity.gate_nodes, cavity.gate_weights
+    mode_p = gate_pressure is not None
+    p_set = gate_pressure
+    injected = 0.0
+    if mode_p:  # the gate nodes are full from the start: their volume is the first shot
+        f[gate] = 1.0
+        fill_time[gate] = 0.0
+        injected = float(V[gate].sum())
+    V_total = V[active].sum()
+    V_target = V_total / settings.steps
+    t, k = 0.0, 0
+    wall0 = time.perf_counter()
+    bar = _bar(progress)
+    while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
+        Q_set = None if mode_p else _rate(profile, t)
+        full = (f >= 1.0) & active
+        free = full.copy()
+        if mode_p:
+            free[gate] = False
+        ts = time.perf_counter()
+        p, S, A, n_it = _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set,
+                               p_set, lin, settings)
+        res.solve_time_s += time.perf_counter() - ts
+        res.n_solves += n_it
+        src = np.zeros(n)
+        if not mode_p:
+            src[gate] = Q_set * gw
+        open_nodes = active & ~full
+        raw = src - A @ p
+        total = Q_set if not mode_p else float(np.sum(np.maximum(raw[open_nodes], 0.0)))
+        Q = fr.inflow(raw, open_nodes, total)
+        p_gate = float(np.dot(gw, p[gate])) if np.any(full[gate]) else 0.0
+        if not mode_p and p_gate > max_pressure:
+            logger.info("gate pressure %.3g Pa > limit at t = %.4g s: switching to pressure control", p_gate, t)
+            mode_p, p_set = True, max_pressure
+            continue
+        V_in = max(injected, 1e-4 * V_total)
+        dt = _step(f, V, Q, total, min(V_target, settings.growth * V_in), t, profile if not mode_p else None, end_time, active)
+        if not np.isfinite(dt) or total <= 0:
+            logger.warning("no flow into the open nodes at t = %.4g s: stopping (short shot)", t)
+            break
+        tk = time.perf_counter()
+        if callback is not None:
+            callback(_step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
+                                p_gate, total, n))
+        res.kinematics_time_s += time.perf_counter() - tk
+        f, theta = fr.advance(f, V, Q, dt, W, active)
+        new = ~np.isnan(theta)
+        fill_time[new] = t + theta[new] * dt
+        injected += total * dt
+        t += dt
+        k += 1
+        vol = float(np.dot(f, V))
+        err = abs(vol - injected) / injected
+        res.max_mass_error = max(res.max_mass_error, err)
+        res.time_s.append(t - dt)
+        res.gate_pressure_Pa.append(p_gate)
+        res.flow_rate_m3s.append(total)
+        res.injected_m3.append(injected)
+        res.filled_m3.append(vol)
+        bar.update(vol / V.sum() * 100 - bar.n)
+    bar.close()
+    res.n_steps, res.fill, res.fill_time = k, f, fill_time
+    res.filled_fraction = float(np.dot(f, V) / V.sum())
+    res.short_shot = bool(np.any(f < 1.0))
+    res.fill_time_s = t if not res.short_shot else float("nan")
+    res.max_pressure_Pa = max(res.gate_pressure_Pa, default=0.0)
+    if res.short_shot:
+        res.unfilled_regions = sorted({cavity.region_names[r] for r in np.unique(
+            cavity.region[np.any(f[t_el] < 1.0, axis=0)])})
+        logger.warning("short shot: %.1f %% filled; unfilled regions %s", 100 * res.filled_fraction,
+                       res.unfilled_regions)
+    logger.info("fill: %d steps, %d solves, %.2f s (solve %.2f s, kinematics %.2f s)", k, res.n_solves,
+                time.perf_counter() - wall0, res.solve_time_s, res.kinematics_time_s)
+    return res
+
+
+def _bar(progress):
+    from tqdm import tqdm
+
+    return tqdm(total=100.0, disable=not progress, unit="%", desc="filling",
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]")
+
+
+def _rate(profile, t):
+    q = profile[0][1]
+    for t0, q0 in profile:
+        if t0 <= t * (1 + 1e-14):
+            q = q0
+    return q
+
+
+def _step(f, V, Q, total, V_target, t, profile, end_time, active):
+    open_ = active & (f < 1.0)
+    dt_min = float(np.min(fr.time_to_fill(f[open_], V[open_], Q[open_]), initial=np.inf))
+    if total <= 0:
+        return np.inf
+    remaining = float(np.dot(1.0 - f[open_], V[open_]))
+    dt = min(max(dt_min, V_target / total), remaining / total, end_time - t)
+    if profile is not None:
+        nxt = [t0 for t0, _ in profile if t0 > t * (1 + 1e-14)]
+        if nxt:
+            dt = min(dt, nxt[0] - t)
+    return dt
+
+
+def _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set, p_set, lin, st):
+    """Pressure (Pa) on the full nodes, Picard on the fluidity; returns p, S, the matrix, solves."""
+    n = f.size
+    p = np.zeros(n)
+    c = fr.front_factor(f, t_el, V, cv_el)
+    if not np.any(free):
+        if p_set is not None:
+            p[gate] = p_set
+        return p, S, asm.matrix(S * c), 0
+    wet_el = np.any(full[t_el], axis=0)
+    rhs = np.zeros(n)
+    if Q_set is not None:
+        rhs[gate] = Q_set * gw
+    lin.new_system()
+    for it in range(1 if newtonian else st.picard_max):
+        A = asm.matrix(S * c)
+        pd = np.zeros(n)
+        if p_set is not None:
+            pd[gate] = p_set
+        r = (rhs - A @ pd)[free]
+        p = pd.copy()
+        p[free] = lin.solve(A[free][:, free], r)
+        if newtonian:
+            return p, S, A, 1
+        # across the front the true gradient is the P1 one times c (the front is nearer than a node)
+        G = c * np.linalg.norm(element_gradient(p, t_el, grads), axis=1)
+        G = np.maximum(G, 1e-8 * max(G[wet_el].max(initial=0.0), 1e-300))
+        S_new = fluidity(G, b_el, tab)
+        w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_el, tab), 0.0))
+        change = np.max(np.abs(np.log(S_new[wet_el] / S[wet_el])), initial=0.0)
+        S = np.where(wet_el, S ** (1 - w) * S_new**w, S_new)
+        if change < st.picard_tol:
+            return p, S, A, it + 1
+    logger.warning("Picard did not converge in %d iterations (change %.2e)", st.picard_max, change)
+    return p, S, A, st.picard_max
+
+
+def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n):
+    wet_el = np.any(full[t_el], axis=0)
+    wet = (f > 0) | full
+    gp_e = element_gradient(p, t_el, grads)  # (ne, 2)
+    q_e = -S[:, None] * gp_e
+    w = np.where(wet_el, area, 0.0)
+    gp = nodal_average(gp_e, t_el, w, n)
+    q = nodal_average(q_e, t_el, w, n)
+    dq = nodal_average(element_gradient(q, t_el, grads), t_el, w, n)
+    G = np.linalg.norm(gp, axis=1)
+    z = b_node[:, None] * zeta[None, :]
+    u = L = mz = None
+    if st.kinematics:
+        u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab)
+        u[~wet], L[~wet] = 0.0, 0.0
+        mz = manas_zloczower(L)
+    return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0),
+                    gate_pressure=p_gate, flow_rate=total)

@@ -1,0 +1,246 @@
+"""Midplane cavity meshes: gmsh sources -> scikit-fem ``MeshTri`` + thickness + gate.
+
+The physical-group contract (``meshes/README.md``):
+
+* every triangle belongs to one physical **surface**; each surface is a cavity
+  region with one full gap thickness ``h`` (m);
+* a physical **curve or point named** ``gate`` says where melt enters;
+* other physical **points** are named probe positions (optional).
+
+A region's thickness comes from the case (``[mesh.thickness]``, name -> m) or,
+for gmsh-API scripts, from the defaults their ``build`` function returns; the
+case wins. Sources: a gmsh-API Python script (``.py`` defining
+``build(*, size, **params) -> dict | None`` that draws into the current gmsh
+model), a ``.geo`` file or a ``.msh`` file. Every contract violation raises a
+``ValueError`` naming the group and the file.
+"""
+
+import importlib.util
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+from skfem import MeshTri
+
+logger = logging.getLogger(__name__)
+
+GATE = "gate"
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class CavityMesh:
+    """A midplane triangle mesh with the data the filling solver needs.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTri
+        Midplane triangles, coordinates in m.
+    thickness : ndarray, shape (n_elements,)
+        Full gap ``h`` per triangle, m.
+    region : ndarray of int, shape (n_elements,)
+        Index into ``region_names`` per triangle.
+    region_names : tuple of str
+        Physical surface names.
+    gate_nodes : ndarray of int
+        Nodes of the ``gate`` group.
+    gate_weights : ndarray, shape (len(gate_nodes),)
+        Share of the gate flow rate each gate node takes (sums to 1): by
+        length along a gate curve, equal shares for gate points.
+    points : dict of str -> ndarray, shape (2,)
+        Named physical points (probes), m.
+    source : str
+        The file the mesh came from (for messages).
+    """
+
+    mesh: MeshTri
+    thickness: np.ndarray
+    region: np.ndarray
+    region_names: tuple
+    gate_nodes: np.ndarray
+    gate_weights: np.ndarray
+    points: dict = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def n_nodes(self) -> int:
+        return self.mesh.p.shape[1]
+
+    def element_areas(self) -> np.ndarray:
+        """Triangle areas, m^2."""
+        p, t = self.mesh.p, self.mesh.t
+        a, b, c = p[:, t[0]], p[:, t[1]], p[:, t[2]]
+        return 0.5 * np.abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    def nodal_volumes(self) -> np.ndarray:
+        """Control volume of every node, ``sum_e h_e A_e / 3`` (m^3, median-dual, lumped)."""
+        w = self.element_areas() * self.thickness / 3.0
+        return np.bincount(self.mesh.t.ravel(), weights=np.repeat(w[None, :], 3, 0).ravel(), minlength=self.n_nodes)
+
+    def nodal_thickness(self) -> np.ndarray:
+        """Area-weighted mean gap of the triangles around each node, m."""
+        a = self.element_areas()
+        t = self.mesh.t.ravel()
+        num = np.bincount(t, weights=np.tile(a * self.thickness, 3), minlength=self.n_nodes)
+        den = np.bincount(t, weights=np.tile(a, 3), minlength=self.n_nodes)
+        return num / den
+
+
+def _gmsh():
+    import gmsh
+
+    return gmsh
+
+
+def _load_script(path: Path):
+    spec = importlib.util.spec_from_file_location(f"_moldfiber_mesh_{path.stem}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    if not hasattr(mod, "build"):
+        raise ValueError(f"mesh script {path} defines no build(*, size, **params) function")
+    return mod
+
+
+def load_mesh(path, *, params: Mapping | None = None, thickness: Mapping | None = None,
+              msh_out=None) -> CavityMesh:
+    """Mesh a gmsh source (or read a ``.msh``) and check the physical-group contract.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.py`` gmsh-API script, ``.geo`` or ``.msh`` file.
+    params : Mapping, optional
+        Keyword arguments of the script's ``build`` (lengths in m, e.g. ``size``).
+    thickness : Mapping, optional
+        Region name -> full gap thickness, m (overrides the script's defaults).
+    msh_out : str or Path, optional
+        Also write the generated mesh there (gmsh format), for inspection.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"mesh file {path} does not exist")
+    params = dict(params or {})
+    gmsh = _gmsh()
+    own = not gmsh.isInitialized()
+    if own:
+        gmsh.initialize(interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.Verbosity", 1)
+    defaults = {}
+    try:
+        gmsh.model.add(f"moldfiber_{path.stem}")
+        if path.suffix == ".py":
+            defaults = _load_script(path).build(**params) or {}
+            gmsh.model.mesh.generate(2)
+        elif path.suffix in (".geo", ".msh"):
+            if params:
+                raise ValueError(f"mesh file {path}: parameters {sorted(params)} need a gmsh-API .py script")
+            gmsh.open(str(path))
+            if gmsh.model.mesh.getNodes()[0].size == 0 or path.suffix == ".geo":
+                gmsh.model.mesh.generate(2)
+        else:
+            raise ValueError(f"mesh file {path}: unknown type {path.suffix!r} (use .py, .geo or .msh)")
+        if msh_out is not None:
+            gmsh.write(str(msh_out))
+        raw = _extract(gmsh, str(path))
+    finally:
+        gmsh.model.remove()
+        if own:
+            gmsh.finalize()
+    return _build(raw, {**defaults, **dict(thickness or {})}, str(path))
+
+
+def _extract(gmsh, src):
+    tags, xyz, _ = gmsh.model.mesh.getNodes()
+    xyz = xyz.reshape(-1, 3)
+    if xyz.size and np.max(np.abs(xyz[:, 2])) > 1e-9 * max(1.0, np.ptp(xyz[:, :2])):
+        raise ValueError(f"mesh {src}: nodes off the plane z = 0; only planar midplane meshes are supported")
+    index = np.full(int(tags.max()) + 1 if tags.size else 1, -1)
+    index[tags.astype(int)] = np.arange(tags.size)
+    surfaces, gate, points = {}, None, {}
+    for dim, ptag in gmsh.model.getPhysicalGroups():
+        name = gmsh.model.getPhysicalName(dim, ptag) or f"{dim}:{ptag}"
+        ents = gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
+        if dim == 2:
+            tri = []
+            for e in ents:
+                etypes, _, enodes = gmsh.model.mesh.getElements(2, e)
+                for et, en in zip(etypes, enodes):
+                    if et != 2:
+                        raise ValueError(f"mesh {src}: surface {name!r} has non-triangle elements (gmsh type {et})")
+                    tri.append(index[en.astype(int)].reshape(-1, 3))
+            surfaces[name] = np.vstack(tri) if tri else np.zeros((0, 3), int)
+        elif name == GATE and dim in (0, 1):
+            segs, pts = [], []
+            for e in ents:
+                if dim == 1:
+                    _, _, enodes = gmsh.model.mesh.getElements(1, e)
+                    segs += [index[en.astype(int)].reshape(-1, 2) for en in enodes]
+                else:
+                    pts.append(index[gmsh.model.mesh.getNodes(0, e)[0].astype(int)])
+            gate = (dim, np.vstack(segs) if segs else np.concatenate(pts))
+        elif dim == 0:
+            nt = gmsh.model.mesh.getNodes(0, ents[0])[0]
+            points[name] = xyz[index[nt.astype(int)][0], :2].copy()
+    return dict(xyz=xyz, surfaces=surfaces, gate=gate, points=points)
+
+
+def _rcm(tri, n):
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    r = np.repeat(tri, 3, axis=1).ravel()
+    c = np.tile(tri, (1, 3)).ravel()
+    g = sp.csr_matrix((np.ones(r.size), (r, c)), shape=(n, n))
+    return np.asarray(reverse_cuthill_mckee(g, symmetric_mode=True))
+
+
+def _build(raw, thickness, src) -> CavityMesh:
+    surfaces = raw["surfaces"]
+    if not surfaces:
+        raise ValueError(f"mesh {src}: no physical surface; every cavity region must be a named physical surface")
+    for name in thickness:
+        if name not in surfaces:
+            raise ValueError(f"mesh {src}: thickness given for {name!r}, which is no physical surface "
+                             f"(surfaces: {', '.join(sorted(surfaces))})")
+    names = tuple(sorted(surfaces))
+    for name in names:
+        if name not in thickness:
+            raise ValueError(f"mesh {src}: region {name!r} has no thickness; give it in [mesh.thickness] (m)")
+        h = float(thickness[name])
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"mesh {src}: region {name!r} has thickness {h} m; it must be > 0")
+    if raw["gate"] is None:
+        raise ValueError(f"mesh {src}: no physical curve or point named {GATE!r}; the gate group is required")
+    tri = np.vstack([surfaces[n] for n in names])
+    region = np.concatenate([np.full(len(surfaces[n]), i) for i, n in enumerate(names)])
+    used, inv = np.unique(tri.ravel(), return_inverse=True)
+    if np.any(used < 0):
+        raise ValueError(f"mesh {src}: triangles reference unknown nodes")
+    renum = np.full(raw["xyz"].shape[0], -1)
+    renum[used] = np.arange(used.size)
+    tri = inv.reshape(-1, 3)
+    order = _rcm(tri, used.size)  # node order with a small bandwidth: cache-friendly sparse work
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    renum[used] = rank
+    tri = rank[tri]
+    p = raw["xyz"][used[order], :2].T.copy()
+    mesh = MeshTri(p, tri.T.copy())
+    h = np.array([float(thickness[names[r]]) for r in region])
+    dim, g = raw["gate"]
+    g = renum[g]
+    if np.any(g < 0) or g.size == 0:
+        raise ValueError(f"mesh {src}: the {GATE!r} group has nodes outside the cavity triangles (or none)")
+    if dim == 1:
+        length = np.linalg.norm(p[:, g[:, 0]] - p[:, g[:, 1]], axis=0)
+        w = np.bincount(g.ravel(), weights=np.repeat(length / 2.0, 2), minlength=p.shape[1])
+        gate_nodes = np.unique(g)
+        gate_w = w[gate_nodes] / w[gate_nodes].sum()
+    else:
+        gate_nodes = np.unique(g)
+        gate_w = np.full(gate_nodes.size, 1.0 / gate_nodes.size)
+    logger.info("mesh %s: %d nodes, %d triangles, regions %s", src, p.shape[1], tri.shape[0], names)
+    return CavityMesh(mesh=mesh, thickness=h, region=region, region_names=names, gate_nodes=gate_nodes,
+                      gate_weights=gate_w, points=dict(raw["points"]), source=src)
