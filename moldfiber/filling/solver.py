@@ -111,7 +111,7 @@ class FillResult:
 
 
 def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None, max_pressure=np.inf,
-         end_time=np.inf, settings=FillSettings(), callback=None, progress=False) -> FillResult:
+         switchover=0.99, end_time=np.inf, settings=FillSettings(), callback=None, progress=False) -> FillResult:
     """Fill a cavity with a generalized-Newtonian melt (isothermal Hele-Shaw, control volumes).
 
     Parameters
@@ -126,6 +126,11 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
         Piecewise-constant flow rate: Q (m^3/s) from time t (s) on.
     max_pressure : float
         Pressure limit, Pa: a rate-controlled fill switches to pressure control there.
+    switchover : float
+        Filled volume fraction at which a rate-controlled fill switches to
+        pressure control at the pressure reached (velocity/pressure switchover,
+        0.99 as in common practice; 1 to fill the last control volumes at the
+        set rate, which drives the pressure up as the last few nodes close).
     end_time : float
         Stop there (short shot if not full), s.
     settings : FillSettings
@@ -175,6 +180,9 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     wall0 = time.perf_counter()
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
+        if not mode_p and injected >= switchover * V_total and res.gate_pressure_Pa:
+            mode_p, p_set = True, res.gate_pressure_Pa[-1]
+            logger.info("switchover to pressure control at %.4g Pa, t = %.4g s", p_set, t)
         Q_set = None if mode_p else _rate(profile, t)
         full = (f >= 1.0) & active
         free = full.copy()
