@@ -42,8 +42,15 @@ _E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525,
 
 
 @pjit
-def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_steps, out, stats):
-    """Per-point adaptive DOPRI5 for constant L. stats[m] = (accepted, rejected, projections, failed)."""
+def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_steps, steady_tol,
+                 out, stats):
+    """Per-point adaptive DOPRI5 for constant L.
+
+    stats[m] = (accepted, rejected, projections, failed, steady). A point whose
+    initial rate changes A by at most ``steady_tol`` over ``t_end`` (flow
+    stopped, or A at its steady state) takes one Euler step and is counted
+    as steady.
+    """
     n = A0.shape[0]
     nl = L.shape[0]
     nchunk = min(n, 512)
@@ -62,6 +69,17 @@ def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_st
                 for j in range(3):
                     lmax = max(lmax, abs(Lm[i, j]))
             rate_point(y, Lm, P, closure, flowdep, K[0], wk, lam, R)
+            if steady_tol > 0.0:
+                kmax = 0.0
+                for i in range(3):
+                    for j in range(3):
+                        kmax = max(kmax, abs(K[0, i, j]))
+                if kmax * t_end <= steady_tol:
+                    for i in range(3):
+                        for j in range(3):
+                            out[m, i, j] = y[i, j] + t_end * K[0, i, j]
+                    stats[m, 4] = 1
+                    continue
             t = 0.0
             h = min(t_end, 0.05 / lmax) if lmax > 0.0 else t_end
             acc = 0
@@ -184,7 +202,8 @@ def integrate_history(A0, L, times, **kwargs):
 
 
 def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, method="dopri5",
-              n_steps=None, max_steps=1_000_000, realizability_tol=1e-10, return_info=False, **params):
+              n_steps=None, max_steps=1_000_000, realizability_tol=1e-10, steady_tol=0.0,
+              return_info=False, **params):
     """Integrate dA/dt = f(A, L) from ``A0`` over ``[0, t_end]`` at every point of a field.
 
     Parameters
@@ -208,6 +227,9 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
         Step budget per point (``dopri5``); exceeding it raises ``RuntimeError``.
     realizability_tol : float
         Eigenvalues below ``-realizability_tol`` are projected back (counted, warned).
+    steady_tol : float
+        ``dopri5`` with constant L only: a point whose initial rate would change
+        A by at most this over ``t_end`` takes one Euler step (0: off).
     return_info : bool
         Also return a dict with step counts, projections and wall time.
 
@@ -242,12 +264,12 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
     if t_end == 0.0 or Af.shape[0] == 0:
         pass
     elif method == "dopri5" and not callable(L):
-        stats = np.zeros((Af.shape[0], 4), dtype=np.int64)
+        stats = np.zeros((Af.shape[0], 5), dtype=np.int64)
         _dopri_field(Af, Lf, kin.P, kin.closure, kin.flowdep, t_end, rtol, atol,
-                     realizability_tol, max_steps, y, stats)
+                     realizability_tol, max_steps, float(steady_tol), y, stats)
         counts = stats[:, 2]
         info.update(steps_total=int(stats[:, 0].sum()), steps_max=int(stats[:, 0].max()),
-                    rejected_total=int(stats[:, 1].sum()))
+                    rejected_total=int(stats[:, 1].sum()), steady_points=int(stats[:, 4].sum()))
         if stats[:, 3].any():
             raise RuntimeError(f"dopri5: {int(stats[:, 3].sum())} point(s) did not reach t_end "
                                f"within max_steps={max_steps}")
