@@ -17,7 +17,7 @@ def _demo(args) -> int:
 def _run(args) -> int:
     from .case import run_case
 
-    summary = run_case(args.case, args.out)
+    summary = run_case(args.case, args.out, progress=not args.no_progress)
     print(f"wrote {args.out}/summary.json (wall time {summary.get('wall_time_s', float('nan')):.1f} s)")
     return 0
 
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a case file")
     p.add_argument("case", help="case TOML file")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
     return parser
 

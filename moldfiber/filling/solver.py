@@ -41,7 +41,8 @@ class FillSettings:
     linear_solver : str
         ``"direct"`` (SuperLU), ``"amg"`` (pyamg + CG) or ``"auto"`` (AMG above 20000 unknowns).
     picard_tol : float
-        Relative change of the fluidity that ends the Picard iteration.
+        Change of the pressure between Picard iterations, relative to its
+        maximum, that ends the iteration.
     picard_max : int
         Picard iterations at most per step.
     kinematics : bool
@@ -54,7 +55,7 @@ class FillSettings:
     steps: int = 100
     growth: float = 0.25
     linear_solver: str = "auto"
-    picard_tol: float = 1e-6
+    picard_tol: float = 1e-4
     picard_max: int = 50
     kinematics: bool = True
     max_steps: int = 100000
@@ -289,6 +290,7 @@ def _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full
     if Q_set is not None:
         rhs[gate] = Q_set * gw
     lin.new_system()
+    p_old = np.zeros(n)
     for it in range(1 if newtonian else st.picard_max):
         A = asm.matrix(S * c)
         pd = np.zeros(n)
@@ -304,8 +306,12 @@ def _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full
         G = np.maximum(G, 1e-8 * max(G[wet_el].max(initial=0.0), 1e-300))
         S_new = fluidity(G, b_el, tab)
         w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_el, tab), 0.0))
-        change = np.max(np.abs(np.log(S_new[wet_el] / S[wet_el])), initial=0.0)
-        S = np.where(wet_el, S ** (1 - w) * S_new**w, S_new)
+        change = np.max(np.abs(p - p_old)) / max(np.max(np.abs(p)), 1e-300)
+        p_old = p
+        logger.debug("Picard %d: max |dp| / max |p| = %.2e", it, change)
+        # elements not yet wet take the fluidity at the median gradient: a good start when they wet
+        S_dry = fluidity(np.full(S.size, np.median(G[wet_el])), b_el, tab)
+        S = np.where(wet_el, S ** (1 - w) * S_new**w, S_dry)
         if change < st.picard_tol:
             return p, S, A, it + 1
     logger.warning("Picard did not converge in %d iterations (change %.2e)", st.picard_max, change)

@@ -1,0 +1,204 @@
+"""Case files: TOML -> frozen keyword-only dataclasses, and the pipeline that runs them.
+
+A case (see ``cases/plate.toml``) has the tables ``[mesh]``, ``[material]``,
+``[process]``, ``[numerics]``, ``[output]`` and, optionally,
+``[orientation]`` (parsed and checked, not yet used: the orientation
+transport is a later step). Paths are relative to the case file. Any key
+not listed here is an error that names the key and the file.
+
+``run_case(case_path, out_dir)`` meshes, fills, writes ``summary.json`` and a
+VTK time series (``fill.pvd`` + ``fill_NNNN.vtu``) into ``out_dir`` and
+returns the summary.
+"""
+
+import dataclasses
+import json
+import logging
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .filling import FillSettings, fill
+from .materials import load_material
+from .mesh import load_mesh
+from .rheology import make_viscosity
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["Case", "load_case", "run_case"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeshConfig:
+    """``file``: gmsh source (``.py``/``.geo``/``.msh``); ``params``: its build keywords (m);
+    ``thickness``: region -> full gap (m), overriding the script's defaults."""
+
+    file: Path
+    params: dict = field(default_factory=dict)
+    thickness: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MaterialConfig:
+    """``preset`` (name or TOML path) and/or an inline ``viscosity`` table that replaces the preset's."""
+
+    preset: str | None = None
+    viscosity: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProcessConfig:
+    """Injection: exactly one of ``flow_rate`` (m^3/s), ``gate_pressure`` (Pa), ``flow_rate_profile``
+    (``[[t_s, Q_m3s], ...]``, piecewise constant); ``melt_temperature`` (K); ``max_pressure`` (Pa);
+    ``switchover`` (filled fraction for velocity/pressure switchover); ``end_time`` (s)."""
+
+    flow_rate: float | None = None
+    gate_pressure: float | None = None
+    flow_rate_profile: list | None = None
+    melt_temperature: float | None = None
+    max_pressure: float = float("inf")
+    switchover: float = 0.99
+    end_time: float = float("inf")
+
+
+_FS = FillSettings()
+
+
+@dataclass(frozen=True, kw_only=True)
+class NumericsConfig:
+    """Numerical settings; defaults are those of :class:`moldfiber.filling.FillSettings`."""
+
+    layers: int = _FS.layers
+    steps: int = _FS.steps
+    growth: float = _FS.growth
+    linear_solver: str = _FS.linear_solver
+    picard_tol: float = _FS.picard_tol
+    picard_max: int = _FS.picard_max
+
+
+@dataclass(frozen=True, kw_only=True)
+class OrientationConfig:
+    """Orientation transport settings (accepted, not yet run): model, closure, inlet, parameters."""
+
+    model: str = "flow_dependent"
+    closure: str = "ibof"
+    inlet: str = "isotropic"
+    params: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutputConfig:
+    """``frames``: VTK frames over the fill (0: none); ``probes``: name -> [x, y] (m), added to the
+    mesh's named points; ``vtk_layers``: write per-layer velocity and Mz arrays."""
+
+    frames: int = 10
+    probes: dict = field(default_factory=dict)
+    vtk_layers: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
+class Case:
+    """A whole case; ``path`` is the TOML file it came from."""
+
+    path: Path
+    mesh: MeshConfig
+    material: MaterialConfig
+    process: ProcessConfig
+    numerics: NumericsConfig = NumericsConfig()
+    output: OutputConfig = OutputConfig()
+    orientation: OrientationConfig | None = None
+
+
+def _make(cls, table, where, path):
+    if not isinstance(table, dict):
+        raise ValueError(f"case file {path}: [{where}] must be a table")
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in table:
+        if key not in names:
+            raise ValueError(f"case file {path}: unknown key {key!r} in [{where}]; valid keys: "
+                             f"{', '.join(sorted(names))}")
+    return cls(**table)
+
+
+def load_case(path) -> Case:
+    """Read and check a case TOML file (unknown keys or tables are errors naming key and file)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"case file {path} does not exist")
+    with path.open("rb") as fh:
+        try:
+            data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"case file {path}: {exc}") from exc
+    tables = {"mesh": MeshConfig, "material": MaterialConfig, "process": ProcessConfig,
+              "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig}
+    for key in data:
+        if key not in tables:
+            raise ValueError(f"case file {path}: unknown table {key!r}; valid tables: {', '.join(tables)}")
+    for key in ("mesh", "material", "process"):
+        if key not in data:
+            raise ValueError(f"case file {path}: missing table [{key}]")
+    parts = {k: _make(cls, data[k], k, path) for k, cls in tables.items() if k in data}
+    mesh = parts["mesh"]
+    parts["mesh"] = dataclasses.replace(mesh, file=(path.parent / mesh.file).resolve())
+    pr = parts["process"]
+    if sum(x is not None for x in (pr.flow_rate, pr.gate_pressure, pr.flow_rate_profile)) != 1:
+        raise ValueError(f"case file {path}: [process] needs exactly one of flow_rate, gate_pressure, "
+                         "flow_rate_profile")
+    return Case(path=path, **parts)
+
+
+def _viscosity(case):
+    mat = case.material
+    spec, src = mat.viscosity, str(case.path)
+    if mat.preset is not None:
+        preset = mat.preset
+        if preset.endswith(".toml"):
+            preset = str((case.path.parent / preset).resolve())
+        data = load_material(preset)
+        if spec is None:
+            if "viscosity" not in data:
+                raise ValueError(f"material {data['_file']} has no [viscosity] table")
+            spec, src = data["viscosity"], data["_file"]
+    if spec is None:
+        raise ValueError(f"case file {case.path}: [material] needs a preset or a viscosity table")
+    return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
+
+
+def run_case(case_path, out_dir, *, progress=True) -> dict:
+    """Run a case file; write ``summary.json`` and the VTK series into ``out_dir``; return the summary."""
+    from .io.fill_output import FrameWriter, probe_nodes
+
+    wall0 = time.perf_counter()
+    case = case_path if isinstance(case_path, Case) else load_case(case_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cavity = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
+    visc = _viscosity(case)
+    nm, pr = case.numerics, case.process
+    settings = FillSettings(layers=nm.layers, steps=nm.steps, growth=nm.growth, linear_solver=nm.linear_solver,
+                            picard_tol=nm.picard_tol, picard_max=nm.picard_max)
+    probes = probe_nodes(cavity, case.output.probes)
+    writer = FrameWriter(out / "fill.pvd", cavity, case.output, probes)
+    res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure, profile=pr.flow_rate_profile,
+               max_pressure=pr.max_pressure, switchover=pr.switchover, end_time=pr.end_time, settings=settings,
+               callback=writer, progress=progress)
+    writer.finish(res)
+    summary = {
+        "case": str(case.path), "mesh": str(case.mesh.file), "viscosity_law": visc.law,
+        "fill_time_s": res.fill_time_s if np.isfinite(res.fill_time_s) else None,
+        "time_s": res.time_s, "gate_pressure_Pa": res.gate_pressure_Pa, "flow_rate_m3s": res.flow_rate_m3s,
+        "max_pressure_Pa": res.max_pressure_Pa, "filled_fraction": res.filled_fraction,
+        "short_shot": res.short_shot, "unfilled_regions": res.unfilled_regions,
+        "n_nodes": cavity.n_nodes, "n_elements": int(cavity.mesh.t.shape[1]), "n_layers": nm.layers,
+        "n_steps": res.n_steps, "n_pressure_solves": res.n_solves, "max_mass_error": res.max_mass_error,
+        "solve_time_s": res.solve_time_s, "kinematics_time_s": res.kinematics_time_s,
+        "probes": writer.probe_summary(), "vtk": str(out / "fill.pvd"),
+        "orientation": "not run (orientation transport is not implemented yet)" if case.orientation else None,
+        "wall_time_s": time.perf_counter() - wall0,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary

@@ -1,0 +1,1 @@
+"""Input and output: VTK time series for ParaView."""

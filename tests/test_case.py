@@ -1,0 +1,107 @@
+"""Case files: strict parsing, and run_case end to end (summary.json, VTK series)."""
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+
+from moldfiber.case import load_case, run_case
+from moldfiber.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = ROOT / "cases"
+
+STRIP = f'''
+[mesh]
+file = "{(ROOT / 'meshes' / 'strip.py').as_posix()}"
+params = {{ size = 2.0e-3 }}
+[mesh.thickness]
+cavity = 2.0e-3
+[material]
+viscosity = {{ law = "newtonian", mu = 500.0 }}
+[process]
+flow_rate = 1.0e-6
+switchover = 1.0
+[numerics]
+layers = 8
+steps = 30
+[output]
+frames = 3
+probes = {{ mid = [0.05, 0.005] }}
+'''
+
+
+@pytest.fixture
+def strip_case(tmp_path):
+    path = tmp_path / "strip.toml"
+    path.write_text(STRIP)
+    return path
+
+
+@pytest.mark.parametrize("name", ["plate", "housing", "disk", "strip"])
+def test_shipped_cases_parse(name):
+    case = load_case(CASES / f"{name}.toml")
+    assert case.mesh.file.exists()
+    assert case.numerics.layers >= 1
+
+
+def test_orientation_table_is_parsed_but_optional():
+    assert load_case(CASES / "plate.toml").orientation.model == "flow_dependent"
+    assert load_case(CASES / "disk.toml").orientation is None
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ("layers = 8", "layerz = 8", "unknown key 'layerz' in \\[numerics\\]"),
+    ("[output]", "[outputs]", "unknown table 'outputs'"),
+    ("flow_rate = 1.0e-6", "flow_rate = 1.0e-6\ngate_pressure = 1e6", "exactly one of"),
+    ("mu = 500.0", "mu = -5.0", "mu must be positive"),
+    ('law = "newtonian"', 'law = "bingham"', "unknown viscosity law 'bingham'"),
+])
+def test_bad_case_files_name_key_and_file(strip_case, old, new, match):
+    strip_case.write_text(STRIP.replace(old, new))
+    with pytest.raises(ValueError, match=match) as err:
+        run_case(strip_case, strip_case.parent / "out", progress=False)
+    if "viscosity" not in match and "mu" not in match:
+        assert str(strip_case) in str(err.value)
+
+
+def test_run_case_writes_summary_and_vtk(strip_case, tmp_path):
+    out = tmp_path / "out"
+    s = run_case(strip_case, out, progress=False)
+    on_disk = json.loads((out / "summary.json").read_text())
+    for key in ("fill_time_s", "time_s", "gate_pressure_Pa", "max_pressure_Pa", "filled_fraction", "n_nodes",
+                "n_layers", "n_steps", "wall_time_s"):
+        assert key in on_disk, key
+    assert on_disk["fill_time_s"] == pytest.approx(2.0, rel=1e-9)  # 100 x 10 x 2 mm at 1e-6 m^3/s
+    assert on_disk["filled_fraction"] == pytest.approx(1.0)
+    assert len(on_disk["time_s"]) == len(on_disk["gate_pressure_Pa"]) == on_disk["n_steps"]
+    # the last pressure solve is at the start of the last step: closed form 12 mu Q x_f / (W H^3) there
+    t_last = on_disk["time_s"][-1]
+    x_f = 1.0e-6 * t_last / (0.01 * 2e-3)
+    assert on_disk["max_pressure_Pa"] == pytest.approx(12 * 500 * 1e-6 * x_f / (0.01 * 8e-9), rel=0.01)
+    # probe: Mz through the thickness when the node first fills
+    mid = s["probes"]["mid"]
+    assert len(mid["mz"]) == 8 and 0.45 < min(mid["mz"]) and max(mid["mz"]) <= 1.0
+    # the pvd lists the frames, the frames hold the fields
+    frames = [d.get("file") for d in ET.parse(out / "fill.pvd").getroot().iter("DataSet")]
+    assert len(frames) == 3
+    last = meshio.read(out / frames[-1])
+    assert last.points.shape[0] == s["n_nodes"]
+    for name in ("fill_fraction", "fill_time", "pressure", "shear_rate_gap_avg", "velocity_layer_00",
+                 "mz_layer_07"):
+        assert name in last.point_data, name
+    np.testing.assert_allclose(last.point_data["fill_fraction"], 1.0)
+    x = last.points[:, 0]
+    ft = last.point_data["fill_time"]
+    assert np.corrcoef(x, ft)[0, 1] > 0.99  # the strip fills from x = 0 on, linearly in time
+
+
+def test_cli_run(strip_case, tmp_path, capsys):
+    assert main(["run", str(strip_case), "--out", str(tmp_path / "cli"), "--no-progress"]) == 0
+    assert (tmp_path / "cli" / "summary.json").exists()
+    strip_case.write_text(STRIP.replace("layers = 8", "layerz = 8"))
+    assert main(["run", str(strip_case), "--out", str(tmp_path / "cli2")]) == 2
+    assert "layerz" in capsys.readouterr().err

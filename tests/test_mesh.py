@@ -1,0 +1,102 @@
+"""The physical-group contract of meshes/README.md, and every shipped mesh loads."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from moldfiber.mesh import load_mesh
+
+MESHES = Path(__file__).resolve().parents[1] / "meshes"
+
+SCRIPT = '''
+import gmsh
+
+def build(*, size=0.01, gate=True, regions=("cavity",), thickness=None):
+    occ = gmsh.model.occ
+    tags = [occ.addRectangle(0.1 * i, 0, 0, 0.1, 0.05) for i in range(len(regions))]
+    out = occ.fragment([(2, tags[0])], [(2, t) for t in tags[1:]])[0] if len(tags) > 1 else [(2, tags[0])]
+    occ.synchronize()
+    gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+    surfs = sorted((occ.getCenterOfMass(2, t)[0], t) for d, t in out if d == 2)
+    for name, (_, t) in zip(regions, surfs):
+        gmsh.model.addPhysicalGroup(2, [t], name=name)
+    if gate:
+        left = [c for _, c in gmsh.model.getEntitiesInBoundingBox(-1e-6, -1, -1, 1e-6, 1, 1, dim=1)]
+        gmsh.model.addPhysicalGroup(1, left, name="gate")
+    return thickness
+'''
+
+
+@pytest.fixture
+def script(tmp_path):
+    path = tmp_path / "box.py"
+    path.write_text(SCRIPT)
+    return path
+
+
+def test_a_good_mesh_loads(script):
+    cav = load_mesh(script, params={"regions": ("a", "b")}, thickness={"a": 2e-3, "b": 1e-3})
+    assert cav.region_names == ("a", "b")
+    assert set(np.unique(cav.thickness)) == {1e-3, 2e-3}
+    assert cav.gate_weights.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(cav.mesh.p[0, cav.gate_nodes], 0.0, atol=1e-12)
+    # control volumes add up to the cavity volume
+    assert cav.nodal_volumes().sum() == pytest.approx(0.1 * 0.05 * (2e-3 + 1e-3))
+
+
+def test_missing_gate_names_the_group_and_file(script):
+    with pytest.raises(ValueError, match=rf"{script}.*'gate'"):
+        load_mesh(script, params={"gate": False}, thickness={"cavity": 2e-3})
+
+
+def test_region_without_thickness_names_it(script):
+    with pytest.raises(ValueError, match=rf"{script}.*region 'b' has no thickness"):
+        load_mesh(script, params={"regions": ("a", "b")}, thickness={"a": 2e-3})
+
+
+@pytest.mark.parametrize("h", [0.0, -1e-3, float("nan")])
+def test_non_positive_thickness_names_the_region(script, h):
+    with pytest.raises(ValueError, match=rf"{script}.*region 'cavity' has thickness"):
+        load_mesh(script, thickness={"cavity": h})
+
+
+def test_thickness_for_an_unknown_region_is_an_error(script):
+    with pytest.raises(ValueError, match="'ghost', which is no physical surface"):
+        load_mesh(script, thickness={"cavity": 2e-3, "ghost": 1e-3})
+
+
+def test_msh_round_trip(script, tmp_path):
+    msh = tmp_path / "box.msh"
+    a = load_mesh(script, thickness={"cavity": 2e-3}, msh_out=msh)
+    b = load_mesh(msh, thickness={"cavity": 2e-3})
+    assert a.n_nodes == b.n_nodes and a.gate_nodes.size == b.gate_nodes.size
+    assert b.nodal_volumes().sum() == pytest.approx(a.nodal_volumes().sum())
+    with pytest.raises(ValueError, match="region 'cavity' has no thickness"):
+        load_mesh(msh)
+
+
+def test_missing_file_and_unknown_type(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        load_mesh(tmp_path / "nope.py")
+    bad = tmp_path / "x.stl"
+    bad.write_text("")
+    with pytest.raises(ValueError, match="unknown type"):
+        load_mesh(bad)
+
+
+@pytest.mark.parametrize("name, regions, points", [
+    ("strip", ("cavity",), ()),
+    ("disk", ("cavity",), ()),
+    ("plate", ("plate", "tab"), ("pos1", "pos2", "pos3")),
+    ("housing", ("base", "boss", "rib", "thin_wall"), ("weld",)),
+])
+def test_shipped_meshes_keep_the_contract(name, regions, points):
+    cav = load_mesh(MESHES / f"{name}.py", params={"size": 3e-3})
+    assert cav.region_names == regions
+    assert set(points) <= set(cav.points)
+    assert cav.gate_nodes.size >= 2 and np.all(cav.thickness > 0)
+    areas = cav.element_areas()
+    assert np.all(areas > 0)
+    for name_, xy in cav.points.items():  # probes sit on mesh nodes
+        assert np.min(np.hypot(*(cav.mesh.p - xy[:, None]))) < 1e-9, name_
