@@ -152,7 +152,10 @@ def advance(f, V, Q, dt, W, active, *, max_pass=10000):
     else:
         raise RuntimeError("overflow redistribution did not converge")
     f[np.isclose(f, 1.0, rtol=0, atol=1e-13)] = 1.0
-    return np.minimum(f, 1.0), theta
+    f = np.minimum(f, 1.0)
+    late = (f >= _FULL) & ~was_full & np.isnan(theta)  # full by round-off
+    theta[late] = np.minimum(t_fill[late] / dt, 1.0) if dt > 0 else 1.0
+    return f, theta
 
 
 def connected(W, mask) -> np.ndarray:
