@@ -160,8 +160,8 @@ def test_disk_kinematics_converge_under_refinement():
     orders = [_order(sizes, errs[:, k]) for k in range(3)]
     msg = f"errors (L_rr, L_tt, L_rz) {errs.tolist()} at sizes {sizes}; observed orders {np.round(orders, 2)}"
     assert np.all(errs[1] < errs[0]), msg
-    # measured: L_rr 0.83, L_tt 0.42, L_rz 1.25 (in-plane: gradient of an area-averaged recovered q)
-    assert orders[0] > 0.5 and orders[1] > 0.3 and orders[2] > 0.8, msg
+    # measured: errors (0.069, 0.053, 0.011) -> (0.025, 0.024, 0.0048), orders 1.48, 1.15, 1.25
+    assert min(orders) > 0.8, msg
 
 
 def test_L_rz_sign_and_trace():

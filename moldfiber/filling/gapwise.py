@@ -102,10 +102,8 @@ def layer_kinematics_numpy(grad_p, q, dq, b, zeta, tab: StressIntegrals, *, g_fl
 
 
 @jit
-def _loglog_point(tau, lt0, dlt, y, s_lo, s_hi):
-    if tau <= 0.0:
-        return 0.0
-    x = np.log(tau)
+def _loglog_at(x, lt0, dlt, y, s_lo, s_hi):
+    """Table value at log stress ``x`` (exp of the log-log interpolant)."""
     last = y.size - 1
     r = (x - lt0) / dlt
     if r < 0.0:
@@ -121,6 +119,7 @@ def _loglog_point(tau, lt0, dlt, y, s_lo, s_hi):
 
 @pjit
 def _layers_kernel(gp, q, dq, b, zeta, lt0, dlt, lg, l1, l2, sl, u, L):
+    log_zeta = np.log(np.maximum(np.abs(zeta), 1e-300))
     for n in prange(gp.shape[0]):
         G = np.sqrt(gp[n, 0] ** 2 + gp[n, 1] ** 2)
         for k in range(zeta.size):
@@ -130,14 +129,19 @@ def _layers_kernel(gp, q, dq, b, zeta, lt0, dlt, lg, l1, l2, sl, u, L):
                     L[n, k, i, j] = 0.0
         if not G > 0.0:
             continue
-        tw = b[n] * G
-        i1w = _loglog_point(tw, lt0, dlt, l1, sl[1, 0], sl[1, 1])
-        i2w = _loglog_point(tw, lt0, dlt, l2, sl[2, 0], sl[2, 1])
+        xw = np.log(b[n] * G)  # log of the wall stress; layer stresses are |zeta| times it
+        i1w = _loglog_at(xw, lt0, dlt, l1, sl[1, 0], sl[1, 1])
+        i2w = _loglog_at(xw, lt0, dlt, l2, sl[2, 0], sl[2, 1])
         for k in range(zeta.size):
-            z = b[n] * zeta[k]
-            az = abs(z)
-            F = G * (i1w - _loglog_point(az * G, lt0, dlt, l1, sl[1, 0], sl[1, 1])) / (2.0 * i2w)
-            sh = np.sign(z) * _loglog_point(az * G, lt0, dlt, lg, sl[0, 0], sl[0, 1]) / G
+            if zeta[k] == 0.0:
+                i1z = 0.0
+                gz = 0.0
+            else:
+                x = xw + log_zeta[k]
+                i1z = _loglog_at(x, lt0, dlt, l1, sl[1, 0], sl[1, 1])
+                gz = _loglog_at(x, lt0, dlt, lg, sl[0, 0], sl[0, 1])
+            F = G * (i1w - i1z) / (2.0 * i2w)
+            sh = np.sign(zeta[k]) * gz / G
             for a in range(2):
                 u[n, k, a] = F * q[n, a]
                 L[n, k, a, 2] = sh * gp[n, a]
@@ -197,3 +201,4 @@ def element_gradient(nodal, t, grads):
     """Gradient per triangle of a P1 field: ``(n_elements, ..., 2)`` from nodal ``(n_nodes, ...)``."""
     vals = nodal[t.T]  # (ne, 3, ...)
     return np.einsum("ei...,eia->e...a", vals, grads)
+

@@ -327,6 +327,9 @@ def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st
     gp = nodal_average(gp_e, t_el, w, n)
     q = nodal_average(q_e, t_el, w, n)
     dq = nodal_average(element_gradient(q, t_el, grads), t_el, w, n)
+    # one node -> triangle -> node smoothing pass: the gradient of a recovered field is noisy on
+    # irregular meshes (disk, 8-30 mm: L_tt error 1.8 % -> 1.3 %, order 0.4 -> 0.7-1.1)
+    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n)
     G = np.linalg.norm(gp, axis=1)
     z = b_node[:, None] * zeta[None, :]
     u = L = mz = None
