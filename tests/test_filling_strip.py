@@ -42,7 +42,8 @@ def run_strip(law, *, structured=True, steps=57):
         lag = np.max(np.abs(xc - Q * s.time / (W * H)), initial=0.0)
         rows.append((s.time, s.gate_pressure, x[s.filled].max(initial=0.0), float(s.fill @ V), lag))
 
-    res = fill(cav, make_viscosity(law), flow_rate=Q, settings=FillSettings(steps=steps, kinematics=False),
+    res = fill(cav, make_viscosity(law), flow_rate=Q, switchover=1.0,
+               settings=FillSettings(steps=steps, kinematics=False),
                callback=record)
     return cav, res, np.array(rows)
 
@@ -100,7 +101,7 @@ def test_steps_do_not_grow_with_node_count():
     counts = []
     for size in (2e-3, 0.5e-3):
         cav = load_mesh(MESHES / "strip.py", params={"size": size})
-        res = fill(cav, law, flow_rate=Q, settings=FillSettings(steps=50, kinematics=False))
+        res = fill(cav, law, flow_rate=Q, switchover=1.0, settings=FillSettings(steps=50, kinematics=False))
         counts.append((cav.n_nodes, res.n_solves))
     (n1, s1), (n2, s2) = counts
     assert n2 > 10 * n1

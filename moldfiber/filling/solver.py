@@ -16,8 +16,9 @@ import numpy as np
 from ..orientation import manas_zloczower
 from . import front as fr
 from .gapwise import element_gradient, gap_averaged_shear_rate, layer_kinematics, layer_positions, nodal_average
-from .hele_shaw import PatternAssembler, element_matrices, fluidity, fluidity_exponent, stress_integrals
+from .hele_shaw import PatternAssembler, element_matrices, fluidity, stress_integrals
 from .linsolve import LinearSolver
+from .pressure import picard_pressure
 
 logger = logging.getLogger(__name__)
 
@@ -78,7 +79,7 @@ class FillStep:
     pressure: np.ndarray  # (n,) Pa
     grad_p: np.ndarray  # (n, 2) Pa/m
     q: np.ndarray  # (n, 2) m^2/s, flow per unit width
-    dq: np.ndarray  # (n, 2, 2) 1/s * m, recovered dq_a/dx_b
+    dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
     z: np.ndarray  # (n, k) m, layer positions
     u: np.ndarray | None  # (n, k, 3) m/s
     L: np.ndarray | None  # (n, k, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
@@ -190,7 +191,7 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
         if mode_p:
             free[gate] = False
         ts = time.perf_counter()
-        p, S, A, n_it = _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set,
+        p, S, A, n_it = picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set,
                                p_set, lin, settings)
         res.solve_time_s += time.perf_counter() - ts
         res.n_solves += n_it
@@ -274,48 +275,6 @@ def _step(f, V, Q, total, V_target, t, profile, end_time, active):
         if nxt:
             dt = min(dt, nxt[0] - t)
     return dt
-
-
-def _pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set, p_set, lin, st):
-    """Pressure (Pa) on the full nodes, Picard on the fluidity; returns p, S, the matrix, solves."""
-    n = f.size
-    p = np.zeros(n)
-    c = fr.front_factor(f, t_el, V, cv_el)
-    if not np.any(free):
-        if p_set is not None:
-            p[gate] = p_set
-        return p, S, asm.matrix(S * c), 0
-    wet_el = np.any(full[t_el], axis=0)
-    rhs = np.zeros(n)
-    if Q_set is not None:
-        rhs[gate] = Q_set * gw
-    lin.new_system()
-    p_old = np.zeros(n)
-    for it in range(1 if newtonian else st.picard_max):
-        A = asm.matrix(S * c)
-        pd = np.zeros(n)
-        if p_set is not None:
-            pd[gate] = p_set
-        r = (rhs - A @ pd)[free]
-        p = pd.copy()
-        p[free] = lin.solve(A[free][:, free], r)
-        if newtonian:
-            return p, S, A, 1
-        # across the front the true gradient is the P1 one times c (the front is nearer than a node)
-        G = c * np.linalg.norm(element_gradient(p, t_el, grads), axis=1)
-        G = np.maximum(G, 1e-8 * max(G[wet_el].max(initial=0.0), 1e-300))
-        S_new = fluidity(G, b_el, tab)
-        w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_el, tab), 0.0))
-        change = np.max(np.abs(p - p_old)) / max(np.max(np.abs(p)), 1e-300)
-        p_old = p
-        logger.debug("Picard %d: max |dp| / max |p| = %.2e", it, change)
-        # elements not yet wet take the fluidity at the median gradient: a good start when they wet
-        S_dry = fluidity(np.full(S.size, np.median(G[wet_el])), b_el, tab)
-        S = np.where(wet_el, S ** (1 - w) * S_new**w, S_dry)
-        if change < st.picard_tol:
-            return p, S, A, it + 1
-    logger.warning("Picard did not converge in %d iterations (change %.2e)", st.picard_max, change)
-    return p, S, A, st.picard_max
 
 
 def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n):
