@@ -21,7 +21,8 @@ from .._numba import jit, pjit, prange
 from .hele_shaw import StressIntegrals
 
 __all__ = ["layer_positions", "shape_function", "layer_kinematics", "layer_kinematics_numpy", "gap_averaged_shear_rate",
-           "nodal_average", "element_gradient"]
+           "nodal_average", "incidence_matrix", "element_gradient",
+           "gradient_operator"]
 
 
 def layer_positions(n_layers: int = 20):
@@ -176,7 +177,7 @@ def gap_averaged_shear_rate(G, b, tab: StressIntegrals):
     return np.where(G > 0, tab.i1(b * Gs) / (b * Gs), 0.0)
 
 
-def nodal_average(values, t, area, n_nodes):
+def nodal_average(values, t, area, n_nodes, incidence=None):
     """Area-weighted average of per-triangle values at the nodes (patch recovery).
 
     Parameters
@@ -185,16 +186,22 @@ def nodal_average(values, t, area, n_nodes):
     t : ndarray of int, shape (3, n_elements)
     area : ndarray, shape (n_elements,)
         Weights (triangle areas, m^2; zero to leave a triangle out).
+    incidence : scipy.sparse matrix, shape (n_nodes, n_elements), optional
+        Node-triangle incidence (:func:`incidence_matrix`); built if not given.
     """
+    T = incidence_matrix(t, n_nodes) if incidence is None else incidence
     flat = values.reshape(values.shape[0], -1)
-    idx = t.ravel()
-    w = np.tile(area, 3)
-    den = np.bincount(idx, weights=w, minlength=n_nodes)
-    out = np.empty((n_nodes, flat.shape[1]))
-    for c in range(flat.shape[1]):
-        out[:, c] = np.bincount(idx, weights=w * np.tile(flat[:, c], 3), minlength=n_nodes)
-    out /= np.where(den > 0, den, 1.0)[:, None]
+    den = T @ area
+    out = (T @ (flat * area[:, None])) / np.where(den > 0, den, 1.0)[:, None]
     return out.reshape((n_nodes,) + values.shape[1:])
+
+
+def incidence_matrix(t, n_nodes):
+    """Sparse node-triangle incidence, shape (n_nodes, n_elements), ones where a node is a vertex."""
+    import scipy.sparse as sp
+
+    ne = t.shape[1]
+    return sp.csr_matrix((np.ones(3 * ne), (t.ravel(), np.tile(np.arange(ne), 3))), shape=(n_nodes, ne))
 
 
 def element_gradient(nodal, t, grads):
@@ -202,3 +209,16 @@ def element_gradient(nodal, t, grads):
     vals = nodal[t.T]  # (ne, 3, ...)
     return np.einsum("ei...,eia->e...a", vals, grads)
 
+
+def gradient_operator(t, grads, n_nodes):
+    """Sparse ``(2 n_elements, n_nodes)`` operator: rows ``2e + a`` give ``d/dx_a`` on triangle e.
+
+    ``(G @ nodal).reshape(ne, 2, ...)`` equals :func:`element_gradient` moved to axis 1; much
+    faster than the gather + einsum for repeated use.
+    """
+    import scipy.sparse as sp
+
+    ne = t.shape[1]
+    rows = (2 * np.arange(ne)[:, None, None] + np.arange(2)[None, None, :]).repeat(3, axis=1)  # (ne, 3, 2)
+    cols = np.repeat(t.T[:, :, None], 2, axis=2)
+    return sp.csr_matrix((grads.ravel(), (rows.ravel(), cols.ravel())), shape=(2 * ne, n_nodes))

@@ -1,7 +1,11 @@
-"""Sparse SPD solves for the pressure: SuperLU (COLAMD ordering) or smoothed-aggregation AMG + CG.
+"""Sparse SPD solves for the pressure: SuperLU (symmetric mode) or smoothed-aggregation AMG + CG.
 
-Measured on 26k unknowns (2 cores): SuperLU with COLAMD 0.37 s, with the
-minimum-degree ordering of A^T + A 246 s (!), AMG setup 0.39 s + CG 0.86 s.
+The pressure matrix is symmetric positive definite: SuperLU runs in symmetric
+mode (minimum degree on A^T + A, diagonal pivots). Measured on the 21k-node
+plate (bandwidth-ordered nodes, 2 busy cores): factor 0.18 s, 1.7M nonzeros,
+solve 8.5 ms; COLAMD 0.25 s, 2.5M, 31 ms; pyamg smoothed aggregation setup
+1.8 s + 16 CG iterations 0.8 s. On nodes in random order the minimum-degree
+ordering took 246 s: the meshes are bandwidth-ordered at load for that.
 
 Within one step (the Picard iterations) the node set is fixed and only the
 fluidities change: the LU factors (or the AMG hierarchy) of the first
@@ -17,7 +21,12 @@ import scipy.sparse.linalg as spla
 logger = logging.getLogger(__name__)
 
 METHODS = ("auto", "direct", "amg")
-AUTO_AMG_ABOVE = 20000  # unknowns; measured crossover on 2 cores (benchmarks/filling.py)
+AUTO_AMG_ABOVE = 400000  # unknowns; direct wins at every plate size measured (up to 52k nodes)
+
+
+def _factor(A):
+    return spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options=dict(SymmetricMode=True))
 
 
 class LinearSolver:
@@ -28,10 +37,11 @@ class LinearSolver:
     method : str
         ``"direct"``, ``"amg"`` or ``"auto"``.
     rtol : float
-        Relative residual of the iterative solves.
+        Relative residual of the iterative solves (the inflows are rescaled to
+        the exact injected rate, so mass balance does not depend on it).
     """
 
-    def __init__(self, method="auto", rtol=1e-11):
+    def __init__(self, method="auto", rtol=1e-9):
         if method not in METHODS:
             raise ValueError(f"unknown linear solver {method!r}; valid: {', '.join(METHODS)}")
         self.method, self.rtol = method, rtol
@@ -66,16 +76,16 @@ class LinearSolver:
             x, ok = self._pcg(A, b, self._ml.aspreconditioner(cycle="V"))
             if not ok:
                 logger.warning("AMG-CG did not reach rtol %.1e; falling back to SuperLU", self.rtol)
-                x = spla.splu(A.tocsc(), permc_spec="COLAMD").solve(b)
+                x = _factor(A).solve(b)
         elif self._lu is None:
-            self._lu = spla.splu(A.tocsc(), permc_spec="COLAMD")
+            self._lu = _factor(A)
             x = self._lu.solve(b)
         else:  # the factors of the first Picard matrix precondition the later ones
             lu = self._lu
             M = spla.LinearOperator(A.shape, matvec=lu.solve, dtype=float)
             x, ok = self._pcg(A, b, M)
             if not ok:
-                self._lu = spla.splu(A.tocsc(), permc_spec="COLAMD")
+                self._lu = _factor(A)
                 x = self._lu.solve(b)
         self._x = x
         return x

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..orientation import manas_zloczower
 from . import front as fr
-from .gapwise import element_gradient, gap_averaged_shear_rate, layer_kinematics, layer_positions, nodal_average
+from .gapwise import (gap_averaged_shear_rate, gradient_operator, incidence_matrix, layer_kinematics,
+                      layer_positions, nodal_average)
 from .hele_shaw import PatternAssembler, element_matrices, fluidity, stress_integrals
 from .linsolve import LinearSolver
 from .pressure import picard_pressure
@@ -56,7 +57,7 @@ class FillSettings:
     steps: int = 100
     growth: float = 0.25
     linear_solver: str = "auto"
-    picard_tol: float = 1e-4
+    picard_tol: float = 1e-3
     picard_max: int = 50
     kinematics: bool = True
     max_steps: int = 100000
@@ -141,6 +142,18 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     progress : bool
         Show a tqdm progress bar (fraction filled).
     """
+    from threadpoolctl import threadpool_limits
+
+    # BLAS threads on the small vector work of CG only fight the numba kernels for the cores:
+    # measured on the 21k plate, 2 cores: pressure solves 60 s -> 26 s with one BLAS thread
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fill(cavity, viscosity, flow_rate=flow_rate, gate_pressure=gate_pressure, profile=profile,
+                     max_pressure=max_pressure, switchover=switchover, end_time=end_time, settings=settings,
+                     callback=callback, progress=progress)
+
+
+def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure, switchover, end_time, settings,
+          callback, progress):
     if sum(x is not None for x in (flow_rate, gate_pressure, profile)) != 1:
         raise ValueError("give exactly one of flow_rate, gate_pressure, profile")
     if profile is None and flow_rate is not None:
@@ -156,6 +169,7 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     K0, grads = element_matrices(m)
     asm = PatternAssembler(t_el, K0)
     W = fr.adjacency(t_el, K0, n)
+    ops = (incidence_matrix(t_el, n), gradient_operator(t_el, grads, n))
     active = fr.reachable(W, cavity.gate_nodes)
     V, area = cavity.nodal_volumes(), cavity.element_areas()
     cv_el = area * cavity.thickness / 3.0
@@ -215,7 +229,7 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
         tk = time.perf_counter()
         if callback is not None:
             callback(_step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
-                                p_gate, total, n))
+                                p_gate, total, n, ops))
         res.kinematics_time_s += time.perf_counter() - tk
         f, theta = fr.advance(f, V, Q, dt, W, active)
         new = ~np.isnan(theta)
@@ -277,25 +291,31 @@ def _step(f, V, Q, total, V_target, t, profile, end_time, active):
     return dt
 
 
-def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n):
+def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops):
+    T, Gop = ops
+    ne = t_el.shape[1]
     wet_el = np.any(full[t_el], axis=0)
     wet = (f > 0) | full
-    gp_e = element_gradient(p, t_el, grads)  # (ne, 2)
+    gp_e = (Gop @ p).reshape(ne, 2)
     q_e = -S[:, None] * gp_e
     w = np.where(wet_el, area, 0.0)
-    gp = nodal_average(gp_e, t_el, w, n)
-    q = nodal_average(q_e, t_el, w, n)
-    dq = nodal_average(element_gradient(q, t_el, grads), t_el, w, n)
+    gq = nodal_average(np.concatenate([gp_e, q_e], axis=1), t_el, w, n, T)
+    gp, q = gq[:, :2], np.ascontiguousarray(gq[:, 2:])
+    dq = nodal_average((Gop @ q).reshape(ne, 2, 2).transpose(0, 2, 1), t_el, w, n, T)
     # one node -> triangle -> node smoothing pass: the gradient of a recovered field is noisy on
     # irregular meshes (disk, 8-30 mm: L_tt error 1.8 % -> 1.3 %, order 0.4 -> 0.7-1.1)
-    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n)
+    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
     G = np.linalg.norm(gp, axis=1)
     z = b_node[:, None] * zeta[None, :]
     u = L = mz = None
-    if st.kinematics:
-        u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab)
-        u[~wet], L[~wet] = 0.0, 0.0
-        mz = manas_zloczower(L)
+    if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
+        nk = zeta.size
+        u, L = np.zeros((n, nk, 3)), np.zeros((n, nk, 3, 3))
+        mz = np.full((n, nk), 0.5)
+        iw = np.flatnonzero(wet)
+        if iw.size:
+            u[iw], L[iw] = layer_kinematics(gp[iw], q[iw], dq[iw], b_node[iw], zeta, tab)
+            mz[iw] = manas_zloczower(L[iw])
+    gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
     return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
-                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0),
-                    gate_pressure=p_gate, flow_rate=total)
+                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total)
