@@ -13,10 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..orientation import manas_zloczower
 from . import front as fr
-from .gapwise import (gap_averaged_shear_rate, gradient_operator, incidence_matrix, layer_kinematics,
-                      layer_positions, nodal_average)
+from .gapwise import gradient_operator, incidence_matrix, layer_positions
+from .kinematics import FillStep, step_kinematics
 from .hele_shaw import PatternAssembler, element_matrices, fluidity, stress_integrals
 from .linsolve import LinearSolver
 from .pressure import picard_pressure
@@ -61,33 +60,6 @@ class FillSettings:
     picard_max: int = 50
     kinematics: bool = True
     max_steps: int = 100000
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class FillStep:
-    """State of one step, valid over ``[time, time + dt)``; arrays are nodes first, then layers.
-
-    ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
-    kinematics are set on wet nodes and are zero elsewhere).
-    """
-
-    index: int
-    time: float  # s
-    dt: float  # s
-    fill: np.ndarray  # (n,) fill fraction at the step start
-    filled: np.ndarray  # (n,) bool
-    wet: np.ndarray  # (n,) bool
-    pressure: np.ndarray  # (n,) Pa
-    grad_p: np.ndarray  # (n, 2) Pa/m
-    q: np.ndarray  # (n, 2) m^2/s, flow per unit width
-    dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
-    z: np.ndarray  # (n, k) m, layer positions
-    u: np.ndarray | None  # (n, k, 3) m/s
-    L: np.ndarray | None  # (n, k, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
-    mz: np.ndarray | None  # (n, k) Manas-Zloczower number (unclipped)
-    shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
-    gate_pressure: float  # Pa
-    flow_rate: float  # m^3/s
 
 
 @dataclass(kw_only=True, eq=False)
@@ -228,7 +200,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
             break
         tk = time.perf_counter()
         if callback is not None:
-            callback(_step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
+            callback(step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
                                 p_gate, total, n, ops))
         res.kinematics_time_s += time.perf_counter() - tk
         f, theta = fr.advance(f, V, Q, dt, W, active)
@@ -289,33 +261,3 @@ def _step(f, V, Q, total, V_target, t, profile, end_time, active):
         if nxt:
             dt = min(dt, nxt[0] - t)
     return dt
-
-
-def _step_data(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops):
-    T, Gop = ops
-    ne = t_el.shape[1]
-    wet_el = np.any(full[t_el], axis=0)
-    wet = (f > 0) | full
-    gp_e = (Gop @ p).reshape(ne, 2)
-    q_e = -S[:, None] * gp_e
-    w = np.where(wet_el, area, 0.0)
-    gq = nodal_average(np.concatenate([gp_e, q_e], axis=1), t_el, w, n, T)
-    gp, q = gq[:, :2], np.ascontiguousarray(gq[:, 2:])
-    dq = nodal_average((Gop @ q).reshape(ne, 2, 2).transpose(0, 2, 1), t_el, w, n, T)
-    # one node -> triangle -> node smoothing pass: the gradient of a recovered field is noisy on
-    # irregular meshes (disk, 8-30 mm: L_tt error 1.8 % -> 1.3 %, order 0.4 -> 0.7-1.1)
-    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
-    G = np.linalg.norm(gp, axis=1)
-    z = b_node[:, None] * zeta[None, :]
-    u = L = mz = None
-    if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
-        nk = zeta.size
-        u, L = np.zeros((n, nk, 3)), np.zeros((n, nk, 3, 3))
-        mz = np.full((n, nk), 0.5)
-        iw = np.flatnonzero(wet)
-        if iw.size:
-            u[iw], L[iw] = layer_kinematics(gp[iw], q[iw], dq[iw], b_node[iw], zeta, tab)
-            mz[iw] = manas_zloczower(L[iw])
-    gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
-    return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
-                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total)

@@ -1,0 +1,75 @@
+"""One fill step as the orientation transport sees it: the :class:`FillStep` and how it is built."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..orientation import manas_zloczower
+from .gapwise import gap_averaged_shear_rate, layer_kinematics, nodal_average
+
+__all__ = ["FillStep", "step_kinematics"]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FillStep:
+    """State of one step, valid over ``[time, time + dt)``; arrays are nodes first, then layers.
+
+    ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
+    kinematics are set on wet nodes and are zero elsewhere).
+    """
+
+    index: int
+    time: float  # s
+    dt: float  # s
+    fill: np.ndarray  # (n,) fill fraction at the step start
+    filled: np.ndarray  # (n,) bool
+    wet: np.ndarray  # (n,) bool
+    pressure: np.ndarray  # (n,) Pa
+    grad_p: np.ndarray  # (n, 2) Pa/m
+    q: np.ndarray  # (n, 2) m^2/s, flow per unit width
+    dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
+    z: np.ndarray  # (n, k) m, layer positions
+    u: np.ndarray | None  # (n, k, 3) m/s
+    L: np.ndarray | None  # (n, k, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
+    mz: np.ndarray | None  # (n, k) Manas-Zloczower number (unclipped)
+    shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
+    gate_pressure: float  # Pa
+    flow_rate: float  # m^3/s
+
+
+
+def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops):
+    """Assemble the :class:`FillStep` of one step from its pressure field.
+
+    Recovers nodal ``grad p``, ``q = -S grad p`` and ``dq/dx`` by area-weighted
+    averaging over the wet triangles (those with a full node; ``dq`` gets one
+    extra smoothing pass), then the layer kinematics and Mz on the wet nodes.
+    ``ops`` are the node-triangle incidence and the sparse P1 gradient operator.
+    """
+    T, Gop = ops
+    ne = t_el.shape[1]
+    wet_el = np.any(full[t_el], axis=0)
+    wet = (f > 0) | full
+    gp_e = (Gop @ p).reshape(ne, 2)
+    q_e = -S[:, None] * gp_e
+    w = np.where(wet_el, area, 0.0)
+    gq = nodal_average(np.concatenate([gp_e, q_e], axis=1), t_el, w, n, T)
+    gp, q = gq[:, :2], np.ascontiguousarray(gq[:, 2:])
+    dq = nodal_average((Gop @ q).reshape(ne, 2, 2).transpose(0, 2, 1), t_el, w, n, T)
+    # one node -> triangle -> node smoothing pass: the gradient of a recovered field is noisy on
+    # irregular meshes (disk, 8-30 mm: L_tt error 1.8 % -> 1.3 %, order 0.4 -> 0.7-1.1)
+    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
+    G = np.linalg.norm(gp, axis=1)
+    z = b_node[:, None] * zeta[None, :]
+    u = L = mz = None
+    if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
+        nk = zeta.size
+        u, L = np.zeros((n, nk, 3)), np.zeros((n, nk, 3, 3))
+        mz = np.full((n, nk), 0.5)
+        iw = np.flatnonzero(wet)
+        if iw.size:
+            u[iw], L[iw] = layer_kinematics(gp[iw], q[iw], dq[iw], b_node[iw], zeta, tab)
+            mz[iw] = manas_zloczower(L[iw])
+    gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
+    return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total)
