@@ -105,3 +105,27 @@ def test_cli_run(strip_case, tmp_path, capsys):
     strip_case.write_text(STRIP.replace("layers = 8", "layerz = 8"))
     assert main(["run", str(strip_case), "--out", str(tmp_path / "cli2")]) == 2
     assert "layerz" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["plate", "housing", "disk", "strip"])
+def test_shipped_cases_run_coarse(name, tmp_path):
+    """Every case fills completely at a coarse mesh, with exact mass and the fill time V / Q."""
+    import dataclasses
+
+    case = load_case(CASES / f"{name}.toml")
+    case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params, "size": 3e-3}),
+                               output=dataclasses.replace(case.output, frames=1))
+    s = run_case(case, tmp_path, progress=False)
+    assert s["filled_fraction"] == pytest.approx(1.0) and not s["short_shot"]
+    assert s["max_mass_error"] < 1e-10
+    from moldfiber.mesh import load_mesh
+
+    vol = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness).nodal_volumes().sum()
+    q = case.process.flow_rate
+    assert (1 - 1e-12) * vol / q <= s["fill_time_s"] < 1.002 * vol / q  # last 1 % under pressure control
+    for probe in s["probes"].values():
+        mz = np.array(probe["mz"])
+        # seed Fig. 14b: shear (0.5) at the walls, more elongational towards the core
+        assert np.all(np.abs(mz[[0, -1]] - 0.5) < 0.01) and mz.max() > 0.6, mz
+    if name == "plate":
+        assert s["fill_time_s"] == pytest.approx(0.63, rel=0.01)  # the seed paper's plate: 0.63 s
