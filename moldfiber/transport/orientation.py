@@ -1,0 +1,166 @@
+"""Transport of the orientation tensor through a filling cavity, layer by layer.
+
+On each gap-wise layer ``dA/dt + u(z_k) . grad A = f(A, L(z_k))``, split
+(Strang) into SUPG advection half steps around a kinetics step. The kinetics
+integrate every active node-layer over the step with its own adaptive
+DOPRI5 steps (sub-stepping where ``gamma_dot dt`` is large); a node-layer
+whose rate would change A by less than ``steady_tol`` over the step (flow
+stopped, or A steady) takes one Euler step instead.
+
+Only filled nodes are active; a newly filled node starts from the value of
+its upstream filled neighbours (weighted by how directly the flow comes from
+them), a gate node holds the inlet orientation.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..orientation import resolve
+from ..orientation.integrate import _dopri_field
+from ..tensors import check_orientation_tensor, realize_field
+from .supg import CSRPattern, P1Geometry, advect, advect_implicit
+
+
+@dataclass
+class TransportStats:
+    """Counters of what the transport did and skipped, and where the time went (s)."""
+
+    steps: int = 0
+    advection_substeps: int = 0
+    advection_sweeps_max: int = 0
+    kinetics_points: int = 0
+    kinetics_steady_points: int = 0
+    kinetics_dopri_steps: int = 0
+    projections: int = 0
+    time_advection_s: float = 0.0
+    time_kinetics_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self):
+        d = {k: v for k, v in self.__dict__.items() if k != "extra"}
+        d.update(self.extra)
+        return d
+
+
+class OrientationTransport:
+    """Orientation field ``A`` (N, K, 3, 3) on a P1 triangle mesh with K gap-wise layers.
+
+    Parameters
+    ----------
+    points : (N, 2) or (2, N) node coordinates, m.  triangles : (E, 3) or (3, E).
+    n_layers : int
+    model, closure, params : an orientation model of the registry.
+    inlet : (3, 3) orientation at the gate (default isotropic).
+    rtol, atol : tolerances of the kinetics integrator.
+    steady_tol : change of A below which a node-layer skips the integrator.
+    cfl : largest element CFL number of an advection sub-step.
+    """
+
+    SCHEMES = ("implicit", "explicit")
+
+    def __init__(self, points, triangles, n_layers, *, model="flow_dependent", closure="ibof",
+                 params=None, inlet=None, rtol=1e-6, atol=1e-8, steady_tol=1e-8, cfl=0.5,
+                 realizability_tol=1e-10, scheme="implicit", theta=1.0):
+        if scheme not in self.SCHEMES:
+            raise ValueError(f"unknown advection scheme {scheme!r}; valid schemes: {', '.join(self.SCHEMES)}")
+        self.scheme = scheme
+        self.theta = theta
+        self.geom = P1Geometry.from_arrays(points, triangles)
+        self.pattern = CSRPattern.from_triangles(self.geom.tri, self.geom.n_nodes)
+        self.kin = resolve(model, closure, **(params or {}))
+        inlet = np.eye(3) / 3.0 if inlet is None else inlet
+        self.inlet = check_orientation_tensor(inlet, name="inlet orientation")
+        self.n_layers = int(n_layers)
+        N = self.geom.n_nodes
+        self.A = np.broadcast_to(self.inlet, (N, self.n_layers, 3, 3)).copy()
+        self.filled = np.zeros(N, dtype=bool)
+        self.rtol, self.atol, self.steady_tol, self.cfl = rtol, atol, steady_tol, cfl
+        self.realizability_tol = realizability_tol
+        self.stats = TransportStats()
+        e = self.geom.tri[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        self._edges = np.concatenate([e, e[:, ::-1]])  # directed: (i, j), j a neighbour of i
+        p = np.asarray(points, dtype=float)
+        self._x = p.T.copy() if p.shape[0] == 2 and p.shape[1] != 2 else p.copy()
+
+    def _initialize_new(self, new, u, gate):
+        """Newly filled nodes take the upstream-weighted mean of their filled neighbours."""
+        i, j = self._edges[:, 0], self._edges[:, 1]
+        sel = new[i] & self.filled[j]
+        i, j = i[sel], j[sel]
+        if i.size:
+            d = self._x[i] - self._x[j]                               # from neighbour j to node i
+            w = np.maximum(np.einsum("ed,ekd->ek", d, u[i]), 0.0)     # flow from j towards i
+            w /= np.linalg.norm(d, axis=1)[:, None] ** 2
+            w += 1e-12 * (w.sum(axis=1, keepdims=True) == 0)          # no upstream: plain mean
+            acc = np.zeros((self.geom.n_nodes, self.n_layers, 3, 3))
+            wsum = np.zeros((self.geom.n_nodes, self.n_layers))
+            np.add.at(acc, i, w[:, :, None, None] * self.A[j])
+            np.add.at(wsum, i, w)
+            got = new & (wsum.min(axis=1) > 0)
+            self.A[got] = acc[got] / wsum[got][:, :, None, None]
+        if gate is not None:
+            self.A[gate] = self.inlet
+
+    def _kinetics(self, dt, L, nodes):
+        t0 = time.perf_counter()
+        K = self.n_layers
+        A = np.ascontiguousarray(self.A[nodes].reshape(-1, 3, 3))
+        Lf = np.ascontiguousarray(L[nodes].reshape(-1, 3, 3), dtype=float)
+        out = np.empty_like(A)
+        stats = np.zeros((A.shape[0], 5), dtype=np.int64)
+        if A.shape[0]:
+            _dopri_field(A, Lf, self.kin.P, self.kin.closure, self.kin.flowdep, float(dt), self.rtol,
+                         self.atol, self.realizability_tol, 1_000_000, self.steady_tol, out, stats)
+        if stats[:, 3].any():
+            raise RuntimeError(f"orientation kinetics: {int(stats[:, 3].sum())} node-layer(s) did not "
+                               "reach the end of the step")
+        self.A[nodes] = out.reshape(-1, K, 3, 3)
+        s = self.stats
+        s.kinetics_points += A.shape[0]
+        s.kinetics_steady_points += int(stats[:, 4].sum())
+        s.kinetics_dopri_steps += int(stats[:, 0].sum())
+        s.projections += int(stats[:, 2].sum())
+        s.time_kinetics_s += time.perf_counter() - t0
+
+    def _advect(self, dt, u, elem_active, node_active, gate, order):
+        t0 = time.perf_counter()
+        if self.scheme == "implicit":
+            self.A, sweeps = advect_implicit(self.geom, self.pattern, self.A, u, dt, elem_active=elem_active,
+                                             node_active=node_active, order=order, fixed=gate,
+                                             fixed_value=self.inlet, theta=self.theta)
+            self.stats.advection_sweeps_max = max(self.stats.advection_sweeps_max, sweeps)
+            n_sub = 1
+        else:
+            self.A, n_sub = advect(self.geom, self.A, u, dt, elem_active=elem_active,
+                                   node_active=node_active, fixed=gate, fixed_value=self.inlet, cfl=self.cfl)
+        counts = np.zeros(self.geom.n_nodes * self.n_layers, dtype=np.int64)
+        flat = self.A.reshape(-1, 3, 3)
+        realize_field(flat, self.realizability_tol, counts)
+        self.stats.projections += int(counts.sum())
+        self.stats.advection_substeps += n_sub
+        self.stats.time_advection_s += time.perf_counter() - t0
+
+    def step(self, dt, u, L, filled, gate=None, potential=None):
+        """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
+
+        ``filled`` (N,) bool is the filled region at the end of the step;
+        ``gate`` the node indices held at the inlet orientation; ``potential``
+        (N,) a field that decreases along the flow (the pressure), which
+        orders the implicit solver's sweeps (default: node order).
+        """
+        filled = np.asarray(filled, dtype=bool)
+        new = filled & ~self.filled
+        if new.any():
+            self._initialize_new(new, u, gate)
+        self.filled |= filled
+        elem_active = self.filled[self.geom.tri].all(axis=1)
+        nodes = np.flatnonzero(self.filled)
+        order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
+        # Strang splitting: advection half steps around the kinetics
+        self._advect(0.5 * dt, u, elem_active, self.filled, gate, order)
+        self._kinetics(dt, L, nodes)
+        self._advect(0.5 * dt, u, elem_active, self.filled, gate, order)
+        self.stats.steps += 1
