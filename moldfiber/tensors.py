@@ -152,11 +152,19 @@ def eigh_point(a, lam, R, w):
     w : (3, 3) work array.
     """
     _start_basis(a, R)
-    # w = R^T a R, kept as its 6 unique entries
-    for i in range(3):
-        for j in range(3):
-            w[i, j] = (a[min(i, 0), max(i, 0)] * R[0, j] + a[min(i, 1), max(i, 1)] * R[1, j]
-                       + a[min(i, 2), max(i, 2)] * R[2, j])
+    # w = R^T (a - q I) R, kept as its 6 unique entries. Shifting out the
+    # isotropic part q = tr(a)/3 keeps the round-off of this product
+    # proportional to the deviator, not to |a|: without it a nearly isotropic
+    # A (eigen-gaps ~1e-7) got eigenvectors with noise ~eps|a|/gap, a rate
+    # that is not smooth in A, and LSODA stalled from A = I/3 with pARD-RSC.
+    q = (a[0, 0] + a[1, 1] + a[2, 2]) / 3.0
+    s0 = a[0, 0] - q
+    s1 = a[1, 1] - q
+    s2 = a[2, 2] - q
+    for j in range(3):
+        w[0, j] = s0 * R[0, j] + a[0, 1] * R[1, j] + a[0, 2] * R[2, j]
+        w[1, j] = a[0, 1] * R[0, j] + s1 * R[1, j] + a[1, 2] * R[2, j]
+        w[2, j] = a[0, 2] * R[0, j] + a[1, 2] * R[1, j] + s2 * R[2, j]
     b00 = R[0, 0] * w[0, 0] + R[1, 0] * w[1, 0] + R[2, 0] * w[2, 0]
     b11 = R[0, 1] * w[0, 1] + R[1, 1] * w[1, 1] + R[2, 1] * w[2, 1]
     b22 = R[0, 2] * w[0, 2] + R[1, 2] * w[1, 2] + R[2, 2] * w[2, 2]
@@ -181,9 +189,9 @@ def eigh_point(a, lam, R, w):
             b11, b22, b01, b02, c, s = _rot(b11, b22, b12, b01, b02)
             _rotcols(R, 1, 2, c, s)
         b12 = 0.0
-    lam[0] = b00
-    lam[1] = b11
-    lam[2] = b22
+    lam[0] = b00 + q
+    lam[1] = b11 + q
+    lam[2] = b22 + q
     # insertion sort, descending, carrying the columns of R
     for i in range(1, 3):
         j = i
