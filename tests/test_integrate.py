@@ -186,3 +186,31 @@ def test_zero_time_and_info(rng):
         _, info = integrate(A0, simple_shear(), 1.0, method=method, n_steps=10, return_info=True, **CASE)
         assert {"method", "n_points", "steps_total", "projections", "wall_time_s"} <= set(info)
         assert info["method"] == method and info["projections"] == 0
+
+
+def test_history_equals_segmented_integration(rng):
+    from moldfiber.orientation import integrate_history
+
+    A0 = random_orientation(rng, 3)
+    times = [0.0, 1.0, 2.5, 6.0]
+    H = integrate_history(A0, simple_shear(1.0), times, **CASE, **TIGHT)
+    assert H.shape == (4, 3, 3, 3)
+    assert np.array_equal(H[0], A0)
+    for k, t in enumerate(times):
+        # restarting the adaptive steps at each output time changes A only at the tolerance level
+        assert np.max(np.abs(H[k] - integrate(A0, simple_shear(1.0), t, **CASE, **TIGHT))) < 1e-8
+    with pytest.raises(ValueError, match="increasing times"):
+        integrate_history(A0, simple_shear(1.0), [2.0, 1.0], **CASE)
+
+
+def test_steady_tol_skips_only_steady_points(rng):
+    """steady_tol: points with no flow, or at their steady state, take one Euler step;
+    the others are integrated as before."""
+    L = np.stack([np.zeros((3, 3)), simple_shear(1.0), simple_shear(1.0)])
+    steady = integrate(np.eye(3) / 3.0, simple_shear(1.0), 3000.0, **CASE, **TIGHT)
+    A0 = np.stack([random_orientation(rng, 1)[0], steady, np.eye(3) / 3.0])
+    ref = integrate(A0, L, 10.0, **CASE, **TIGHT)
+    A, info = integrate(A0, L, 10.0, steady_tol=1e-9, return_info=True, **CASE, **TIGHT)
+    assert info["steady_points"] == 2
+    assert np.array_equal(A[0], A0[0])
+    assert np.max(np.abs(A - ref)) < 1e-9

@@ -16,7 +16,9 @@ Examples are derandomized (reproducible) and kept few enough that this file
 runs in well under a minute.
 """
 
+import signal
 import warnings
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -37,6 +39,20 @@ N_POINTS = 8
 
 SETTINGS = settings(max_examples=100, deadline=None, derandomize=True, print_blob=True,
                     suppress_health_check=[HealthCheck.too_slow])
+
+
+@contextmanager
+def time_limit(seconds, what):
+    """Fail instead of hanging: LSODA used to stall (not fail) from A = I/3 with pARD-RSC."""
+    def handler(signum, frame):
+        raise TimeoutError(f"{what} did not finish within {seconds} s")
+    old = signal.signal(signal.SIGALRM, handler)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
 
 
 def assert_realizable(A, what):
@@ -107,8 +123,9 @@ def test_rk4_beyond_stability_limit_raises():
 def test_exact_isotropic_start(model, method):
     """From exactly A = I/3 (repeated eigenvalues, a known failure of LSODA-based codes)."""
     L = simple_shear(1.0)
-    A, info = integrate(np.eye(3) / 3.0, L, 50.0, model=model, method=method, rtol=1e-9, atol=1e-11,
-                        return_info=True, **MODELS[model])
+    with time_limit(60, f"{model}/{method} from I/3"):
+        A, info = integrate(np.eye(3) / 3.0, L, 50.0, model=model, method=method, rtol=1e-9, atol=1e-11,
+                            return_info=True, **MODELS[model])
     assert_realizable(A, f"{model}/{method} from I/3")
     assert info["projections"] == 0
     assert A[0, 0] > 0.5  # fibers did align with the flow
