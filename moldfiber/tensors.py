@@ -265,8 +265,10 @@ def project_point(a, lo, lam, R, w):
     for k in range(3):
         lam[k] = lam[k] / s if s > 0.0 else 1.0 / 3.0
     for i in range(3):
-        for j in range(3):
-            a[i, j] = lam[0] * R[i, 0] * R[j, 0] + lam[1] * R[i, 1] * R[j, 1] + lam[2] * R[i, 2] * R[j, 2]
+        for j in range(i, 3):
+            v = lam[0] * R[i, 0] * R[j, 0] + lam[1] * R[i, 1] * R[j, 1] + lam[2] * R[i, 2] * R[j, 2]
+            a[i, j] = v
+            a[j, i] = v
     return True
 
 
