@@ -11,6 +11,7 @@ seed paper's plate).
 """
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -45,9 +46,11 @@ def main(argv=None):
     ap.add_argument("--solver", default="auto")
     ap.add_argument("--layers", type=int, default=20)
     a = ap.parse_args(argv)
+    print(f"load average {os.getloadavg()[0]:.1f}", flush=True)
     run(3e-3, a.solver, a.layers)  # warm-up: numba kernels load from cache / compile
     rows = [run(h, a.solver, a.layers) for h in a.sizes]
-    print(f"plate fill, PBT-GF30 Cross-WLF, {a.layers} layers, solver {a.solver}")
+    print(f"plate fill, PBT-GF30 Cross-WLF, {a.layers} layers, solver {a.solver}, "
+          f"load average before {os.getloadavg()[0]:.1f} (2 cores; other work inflates the times)")
     print(f"{'nodes':>7} {'steps':>6} {'solves':>7} {'s/solve':>8} {'solve s':>8} {'kin s':>7} {'total s':>8}"
           f" {'fill s':>7} {'p_max MPa':>9} {'mesh s':>7}")
     for r in rows:
@@ -55,7 +58,7 @@ def main(argv=None):
               f"{r['solve_s']:8.2f} {r['kin_s']:7.2f} {r['total_s']:8.2f} {r['fill_s']:7.4f} "
               f"{r['p_max'] / 1e6:9.2f} {r['mesh_s']:7.2f}")
     n = np.array([r["nodes"] for r in rows], float)
-    for key in ("total_s", "solve_s", "kin_s"):
+    for key in ("total_s", "solve_s", "kin_s") if len(rows) > 1 else ():
         c = np.array([r[key] for r in rows])
         print(f"scaling exponent of {key}: {np.polyfit(np.log(n), np.log(c), 1)[0]:.2f}")
     return rows

@@ -41,7 +41,7 @@ class LinearSolver:
         the exact injected rate, so mass balance does not depend on it).
     """
 
-    def __init__(self, method="auto", rtol=1e-9):
+    def __init__(self, method="auto", rtol=1e-8):
         if method not in METHODS:
             raise ValueError(f"unknown linear solver {method!r}; valid: {', '.join(METHODS)}")
         self.method, self.rtol = method, rtol

@@ -68,33 +68,41 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
             p[gate] = p_set
         return p, S, asm.matrix(S * c), 0
     wet_el = np.any(full[t_el], axis=0)
+    ie = np.flatnonzero(wet_el)  # only these triangles carry flow: fluidity work on them alone
+    t_w, g_w, b_w, c_w = t_el[:, ie], grads[ie], b_el[ie], c[ie]
     rhs = np.zeros(n)
     if Q_set is not None:
         rhs[gate] = Q_set * gw
+    pd = np.zeros(n)
+    if p_set is not None:
+        pd[gate] = p_set
     lin.new_system()
     p_old = np.zeros(n)
+    S = S.copy()
+    result = None
     for it in range(1 if newtonian else st.picard_max):
         A = asm.matrix(S * c)
-        pd = np.zeros(n)
-        if p_set is not None:
-            pd[gate] = p_set
         r = (rhs - A @ pd)[free]
         p = pd.copy()
         p[free] = lin.solve(A[free][:, free], r)
         if newtonian:
             return p, S, A, 1
         # across the front the true gradient is the P1 one times c (the front is nearer than a node)
-        G = c * np.linalg.norm(element_gradient(p, t_el, grads), axis=1)
-        G = np.maximum(G, 1e-8 * max(G[wet_el].max(initial=0.0), 1e-300))
-        S_new = fluidity(G, b_el, tab)
-        w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_el, tab), 0.0))
+        G = c_w * np.linalg.norm(element_gradient(p, t_w, g_w), axis=1)
+        G = np.maximum(G, 1e-8 * max(G.max(initial=0.0), 1e-300))
+        w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_w, tab), 0.0))
+        S[ie] = S[ie] ** (1 - w) * fluidity(G, b_w, tab) ** w
         change = np.max(np.abs(p - p_old)) / max(np.max(np.abs(p)), 1e-300)
         p_old = p
         logger.debug("Picard %d: max |dp| / max |p| = %.2e", it, change)
-        # elements not yet wet take the fluidity at the median gradient: a good start when they wet
-        S_dry = fluidity(np.full(S.size, np.median(G[wet_el])), b_el, tab)
-        S = np.where(wet_el, S ** (1 - w) * S_new**w, S_dry)
         if change < st.picard_tol:
-            return p, S, A, it + 1
-    logger.warning("Picard did not converge in %d iterations (change %.2e)", st.picard_max, change)
-    return p, S, A, st.picard_max
+            result = (p, A, it + 1)
+            break
+    if result is None:
+        logger.warning("Picard did not converge in %d iterations (change %.2e)", st.picard_max, change)
+        result = (p, A, st.picard_max)
+    # triangles not yet wet take the fluidity at the median gradient: a good start when they wet
+    dry = ~wet_el
+    S[dry] = fluidity(np.full(dry.sum(), np.median(G)), b_el[dry], tab)
+    p, A, k = result
+    return p, S, A, k
