@@ -119,9 +119,10 @@ def _loglog_at(x, lt0, dlt, y, s_lo, s_hi):
 
 
 @pjit
-def _layers_kernel(gp, q, dq, b, zeta, lt0, dlt, lg, l1, l2, sl, u, L):
+def _layers_kernel(gp, q, dq, b, zeta, lt0, dlt, lg, l1, l2, sl, nodes, u, L):
     log_zeta = np.log(np.maximum(np.abs(zeta), 1e-300))
-    for n in prange(gp.shape[0]):
+    for m in prange(nodes.size):
+        n = nodes[m]
         G = np.sqrt(gp[n, 0] ** 2 + gp[n, 1] ** 2)
         for k in range(zeta.size):
             for i in range(3):
@@ -151,22 +152,24 @@ def _layers_kernel(gp, q, dq, b, zeta, lt0, dlt, lg, l1, l2, sl, u, L):
             L[n, k, 2, 2] = -(L[n, k, 0, 0] + L[n, k, 1, 1])
 
 
-def layer_kinematics(grad_p, q, dq, b, zeta, tab: StressIntegrals):
+def layer_kinematics(grad_p, q, dq, b, zeta, tab: StressIntegrals, *, nodes=None):
     """Velocity and velocity gradient in every layer at every node (numba kernel).
 
     Same arguments and results as :func:`layer_kinematics_numpy`, its plain
     numpy twin; the stress table must be on a uniform grid in log stress
     (as :func:`moldfiber.filling.hele_shaw.stress_integrals` makes it).
+    With ``nodes`` (int array) only those nodes are computed; the others are 0.
     """
     n, k = grad_p.shape[0], zeta.size
-    u = np.empty((n, k, 3))
-    L = np.empty((n, k, 3, 3))
+    u = np.zeros((n, k, 3))
+    L = np.zeros((n, k, 3, 3))
+    nodes = np.arange(n) if nodes is None else np.ascontiguousarray(nodes, dtype=np.int64)
     lt = tab.log_tau
     dlt = (lt[-1] - lt[0]) / (lt.size - 1)
     _layers_kernel(np.ascontiguousarray(grad_p, dtype=float), np.ascontiguousarray(q, dtype=float),
                    np.ascontiguousarray(dq, dtype=float), np.ascontiguousarray(b, dtype=float),
                    np.ascontiguousarray(zeta, dtype=float), float(lt[0]), float(dlt), tab.log_gamma,
-                   tab.log_i1, tab.log_i2, np.array(tab.slopes, dtype=float), u, L)
+                   tab.log_i1, tab.log_i2, np.array(tab.slopes, dtype=float), nodes, u, L)
     return u, L
 
 
