@@ -151,24 +151,17 @@ def rate_point(a, L, P, closure, flowdep, out, wk, lam, R):
     s12 = w12 * (l2 - l1) + xi * d12 * (l1 + l2)
     s02 = w02 * (l2 - l0) + xi * d02 * (l0 + l2)
     s01 = w01 * (l1 - l0) + xi * d01 * (l0 + l1)
-    if ws > 0.0:
-        r = _branch(P, 0, ws, l0, l1, l2, d00, d11, d22, d12, d02, d01, gd,
-                    m00, m11, m22, m12, m02, m01, o12, o02, o01)
-        s00 += r[0]
-        s11 += r[1]
-        s22 += r[2]
-        s12 += r[3]
-        s02 += r[4]
-        s01 += r[5]
-    if we > 0.0:
-        r = _branch(P, 1, we, l0, l1, l2, d00, d11, d22, d12, d02, d01, gd,
-                    m00, m11, m22, m12, m02, m01, o12, o02, o01)
-        s00 += r[0]
-        s11 += r[1]
-        s22 += r[2]
-        s12 += r[3]
-        s02 += r[4]
-        s01 += r[5]
+    for b in range(2):
+        wgt = ws if b == 0 else we
+        if wgt > 0.0:  # a branch of zero weight is skipped
+            r = _branch(P, b, wgt, l0, l1, l2, d00, d11, d22, d12, d02, d01, gd,
+                        m00, m11, m22, m12, m02, m01, o12, o02, o01)
+            s00 += r[0]
+            s11 += r[1]
+            s22 += r[2]
+            s12 += r[3]
+            s02 += r[4]
+            s01 += r[5]
     # out = R S R^T, S symmetric
     t00 = s00 * r00 + s01 * r01 + s02 * r02
     t01 = s00 * r10 + s01 * r11 + s02 * r12

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._numba import pjit, prange
+from .._numba import jit, pjit, prange
 
 # the six independent components of a symmetric 3x3 tensor
 _I6 = np.array([0, 1, 2, 1, 0, 0])
@@ -59,6 +59,19 @@ class P1Geometry:
         return m
 
 
+@jit
+def _upwind(tri, grad, u, e, k):
+    """``u_e . grad N_i`` (i = 0, 1, 2) of element ``e`` on layer ``k`` and its SUPG ``tau`` (s)."""
+    n0, n1, n2 = tri[e, 0], tri[e, 1], tri[e, 2]
+    ux = (u[n0, k, 0] + u[n1, k, 0] + u[n2, k, 0]) / 3.0
+    uy = (u[n0, k, 1] + u[n1, k, 1] + u[n2, k, 1]) / 3.0
+    ug0 = ux * grad[e, 0, 0] + uy * grad[e, 0, 1]
+    ug1 = ux * grad[e, 1, 0] + uy * grad[e, 1, 1]
+    ug2 = ux * grad[e, 2, 0] + uy * grad[e, 2, 1]
+    s = abs(ug0) + abs(ug1) + abs(ug2)
+    return ug0, ug1, ug2, (1.0 / s if s > 0.0 else 0.0)
+
+
 @pjit
 def supg_residual(tri, grad, area, elem_active, u, A, res):
     """``res[i, k] = sum_e |e| (1/3 + tau u.grad N_i)(u.grad A)`` (m^2/s), per layer ``k``.
@@ -74,13 +87,7 @@ def supg_residual(tri, grad, area, elem_active, u, A, res):
             if not elem_active[e]:
                 continue
             n0, n1, n2 = tri[e, 0], tri[e, 1], tri[e, 2]
-            ux = (u[n0, k, 0] + u[n1, k, 0] + u[n2, k, 0]) / 3.0
-            uy = (u[n0, k, 1] + u[n1, k, 1] + u[n2, k, 1]) / 3.0
-            ug0 = ux * grad[e, 0, 0] + uy * grad[e, 0, 1]
-            ug1 = ux * grad[e, 1, 0] + uy * grad[e, 1, 1]
-            ug2 = ux * grad[e, 2, 0] + uy * grad[e, 2, 1]
-            s = abs(ug0) + abs(ug1) + abs(ug2)
-            tau = 1.0 / s if s > 0.0 else 0.0
+            ug0, ug1, ug2, tau = _upwind(tri, grad, u, e, k)
             a = area[e]
             w0 = a * (1.0 / 3.0 + tau * ug0)
             w1 = a * (1.0 / 3.0 + tau * ug1)
@@ -199,13 +206,8 @@ def _assemble_supg(tri, grad, area, elem_active, elem_pos, u, data):
         for e in range(tri.shape[0]):
             if not elem_active[e]:
                 continue
-            n0, n1, n2 = tri[e, 0], tri[e, 1], tri[e, 2]
-            ux = (u[n0, k, 0] + u[n1, k, 0] + u[n2, k, 0]) / 3.0
-            uy = (u[n0, k, 1] + u[n1, k, 1] + u[n2, k, 1]) / 3.0
-            ug = (ux * grad[e, 0, 0] + uy * grad[e, 0, 1], ux * grad[e, 1, 0] + uy * grad[e, 1, 1],
-                  ux * grad[e, 2, 0] + uy * grad[e, 2, 1])
-            s = abs(ug[0]) + abs(ug[1]) + abs(ug[2])
-            tau = 1.0 / s if s > 0.0 else 0.0
+            ug0, ug1, ug2, tau = _upwind(tri, grad, u, e, k)
+            ug = (ug0, ug1, ug2)
             for a in range(3):
                 w = area[e] * (1.0 / 3.0 + tau * ug[a])
                 for c in range(3):
