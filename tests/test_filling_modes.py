@@ -23,24 +23,22 @@ def strip():
 def test_pressure_controlled_front(strip):
     """x_f^2 - x_0^2 = H^2 P t / (6 mu): the slit filled at constant gate pressure.
 
-    The step is explicit (the flow rate of the step start) and fills at least one control volume,
-    first order in time: with the rate falling like 1/x_f the first columns overshoot, and the
-    offset (~1 mm here) decays only like 1/x_f. Measured: 1.7 % at 20 mm, 0.9 % at fill end.
+    The step rate is the midpoint rate extrapolated from the last two solves (ln Q linear in
+    volume). Measured at the default settings: 0.14 % (the start-of-step rate gave 1.7 %).
     """
     P = 5e6
     V = strip.nodal_volumes()
     rows = []
-    st = FillSettings(kinematics=False, steps=100, growth=0.05)
-    res = fill(strip, NEWT, gate_pressure=P, settings=st, callback=lambda s: rows.append((s.time, float(s.fill @ V))))
+    res = fill(strip, NEWT, gate_pressure=P, settings=FillSettings(kinematics=False), callback=lambda s: rows.append((s.time, float(s.fill @ V))))
     t, vol = np.array(rows).T
     x_v = vol / (W * H)  # front position from the filled volume
     x0 = x_v[0]  # the gate control volumes, full at t = 0
     exact = np.sqrt(x0**2 + H**2 * P * t / (6 * MU))
     far = exact > 0.02
     err = np.abs(x_v[far] / exact[far] - 1).max()
-    assert err < 0.02, f"front under pressure control: max relative error {err:.2e}"
+    assert err < 0.005, f"front under pressure control: max relative error {err:.2e}"
     t_fill = (L**2 - x0**2) * 6 * MU / (H**2 * P)
-    assert res.fill_time_s == pytest.approx(t_fill, rel=0.02)
+    assert res.fill_time_s == pytest.approx(t_fill, rel=0.005)
     np.testing.assert_allclose(res.gate_pressure_Pa[1:], P)
 
 

@@ -165,6 +165,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     V_total = V[active].sum()
     V_target = V_total / settings.steps
     t, k = 0.0, 0
+    last_p = None  # (rate, step volume) of the last pressure-controlled step
     wall0 = time.perf_counter()
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
@@ -194,7 +195,18 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
             mode_p, p_set = True, max_pressure
             continue
         V_in = max(injected, 1e-4 * V_total)
-        dt = _step(f, V, Q, total, min(V_target, settings.growth * V_in), t, profile if not mode_p else None, end_time, active)
+        dV = min(V_target, settings.growth * V_in)
+        if mode_p:
+            # the rate falls as the front advances: take the rate of the step's midpoint, extrapolated
+            # from the last two solves (ln Q linear in volume), and never jump a whole control
+            # volume early on; explicit steps at the start rate were first order (1.7 % -> 0.3 %)
+            q_now = total
+            if last_p is not None and last_p[1] > 0:
+                slope = np.log(np.clip(q_now / last_p[0], 0.5, 2.0)) / last_p[1]
+                total = q_now * float(np.exp(0.5 * slope * dV))
+                Q = Q * (total / q_now)
+            last_p = (q_now, dV)
+        dt = _step(f, V, Q, total, dV, t, None if mode_p else profile, end_time, active, at_least_one=not mode_p)
         if not np.isfinite(dt) or total <= 0:
             logger.warning("no flow into the open nodes at t = %.4g s: stopping (short shot)", t)
             break
@@ -249,13 +261,15 @@ def _rate(profile, t):
     return q
 
 
-def _step(f, V, Q, total, V_target, t, profile, end_time, active):
+def _step(f, V, Q, total, V_target, t, profile, end_time, active, at_least_one=True):
+    """Step length, s: the target volume, at least one control volume full (at a set rate,
+    where that costs no accuracy), not past the fill end, ``end_time`` or a profile break."""
     open_ = active & (f < 1.0)
     dt_min = float(np.min(fr.time_to_fill(f[open_], V[open_], Q[open_]), initial=np.inf))
     if total <= 0:
         return np.inf
     remaining = float(np.dot(1.0 - f[open_], V[open_]))
-    dt = min(max(dt_min, V_target / total), remaining / total, end_time - t)
+    dt = min(max(dt_min if at_least_one else 0.0, V_target / total), remaining / total, end_time - t)
     if profile is not None:
         nxt = [t0 for t0, _ in profile if t0 > t * (1 + 1e-14)]
         if nxt:
