@@ -8,7 +8,17 @@ not listed here is an error that names the key and the file.
 
 ``run_case(case_path, out_dir)`` meshes, fills, writes ``summary.json`` and a
 VTK time series (``fill.pvd`` + ``fill_NNNN.vtu``) into ``out_dir`` and
-returns the summary.
+returns the summary. Summary keys (SI units): ``fill_time_s`` (None for a
+short shot), ``time_s``, ``gate_pressure_Pa``, ``flow_rate_m3s`` (one entry
+per step, at the step start), ``max_pressure_Pa``, ``filled_fraction``,
+``short_shot``, ``unfilled_regions``, ``n_nodes``, ``n_elements``,
+``n_layers``, ``n_steps``, ``n_pressure_solves``, ``max_mass_error``
+(relative), ``solve_time_s``, ``kinematics_time_s``, ``wall_time_s``, and
+``probes`` (per probe: node, time it filled, ``z_over_h`` and ``mz`` through
+the thickness then). VTK point fields: ``fill_fraction``, ``fill_time``
+(-1 before filling), ``pressure``, ``shear_rate_gap_avg``,
+``flow_per_width``, ``velocity_mid``, ``mz_gap_mean``, ``velocity_layer_KK``
+and ``mz_layer_KK`` per layer; cell fields ``thickness`` and ``region``.
 """
 
 import dataclasses

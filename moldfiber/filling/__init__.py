@@ -1,4 +1,28 @@
-"""Mold filling: generalized Hele-Shaw pressure, control-volume front, gap-wise kinematics."""
+"""Mold filling: generalized Hele-Shaw pressure, control-volume front, gap-wise kinematics.
+
+The fill hands every step to a callback, which is how the orientation
+transport plugs in::
+
+    from moldfiber.mesh import load_mesh
+    from moldfiber.rheology import make_viscosity
+    from moldfiber.filling import FillSettings, fill
+
+    cav = load_mesh("meshes/plate.py", params={"size": 1e-3})
+    visc = make_viscosity({"law": "cross_wlf", ...}, temperature=533.15)
+
+    def on_step(s):            # s: FillStep, valid over [s.time, s.time + s.dt)
+        s.u                    # (n_nodes, n_layers, 3) m/s, layer velocities (0 on dry nodes)
+        s.L                    # (n_nodes, n_layers, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
+        s.mz                   # (n_nodes, n_layers) Manas-Zloczower number (0.5 where L = 0)
+        s.filled, s.wet        # (n_nodes,) bool: full nodes; full or partly filled nodes
+        s.z                    # (n_nodes, n_layers) m, layer positions in [-h/2, h/2]
+
+    res = fill(cav, visc, flow_rate=2.05e-5, settings=FillSettings(layers=20), callback=on_step)
+    res.fill_time              # (n_nodes,) s, when each node filled
+
+Inflow for the transport: ``cav.gate_nodes``. Layer positions relative to
+the half gap: ``layer_positions(n_layers)``.
+"""
 
 from .gapwise import layer_kinematics, layer_positions
 from .hele_shaw import fluidity, stress_integrals
