@@ -6,6 +6,8 @@ plate (bandwidth-ordered nodes, 2 busy cores): factor 0.18 s, 1.7M nonzeros,
 solve 8.5 ms; COLAMD 0.25 s, 2.5M, 31 ms; pyamg smoothed aggregation setup
 1.8 s + 16 CG iterations 0.8 s. On nodes in random order the minimum-degree
 ordering took 246 s: the meshes are bandwidth-ordered at load for that.
+With one BLAS thread (set by the fill loop) AMG on 52k unknowns: setup
+0.18 s + 15 CG iterations 0.29 s against a 0.62 s factorization.
 
 Within one step (the Picard iterations) the node set is fixed and only the
 fluidities change: the LU factors (or the AMG hierarchy) of the first
@@ -21,7 +23,8 @@ import scipy.sparse.linalg as spla
 logger = logging.getLogger(__name__)
 
 METHODS = ("auto", "direct", "amg")
-AUTO_AMG_ABOVE = 400000  # unknowns; direct wins at every plate size measured (up to 52k nodes)
+AUTO_AMG_ABOVE = 40000  # unknowns; plate fills (benchmarks/filling.py, 2 cores): direct 13.4 s vs
+# AMG 17.2 s of solves at 21k nodes, direct 43.7 s vs AMG 40.4 s at 52k nodes
 
 
 def _factor(A):
