@@ -153,6 +153,8 @@ def load_mesh(path, *, params: Mapping | None = None, thickness: Mapping | None 
 
 def _extract(gmsh, src):
     tags, xyz, _ = gmsh.model.mesh.getNodes()
+    if tags.size == 0:
+        raise ValueError(f"mesh {src}: gmsh made no nodes (did the 2D meshing fail?)")
     xyz = xyz.reshape(-1, 3)
     if xyz.size and np.max(np.abs(xyz[:, 2])) > 1e-9 * max(1.0, np.ptp(xyz[:, :2])):
         raise ValueError(f"mesh {src}: nodes off the plane z = 0; only planar midplane meshes are supported")

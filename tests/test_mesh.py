@@ -100,3 +100,31 @@ def test_shipped_meshes_keep_the_contract(name, regions, points):
     assert np.all(areas > 0)
     for name_, xy in cav.points.items():  # probes sit on mesh nodes
         assert np.min(np.hypot(*(cav.mesh.p - xy[:, None]))) < 1e-9, name_
+
+
+GEO = """
+SetFactory("OpenCASCADE");
+Rectangle(1) = {0, 0, 0, 0.05, 0.02};
+Point(10) = {0.025, 0.01, 0};
+Point{10} In Surface{1};
+Physical Surface("cavity") = {1};
+Physical Point("gate") = {10};
+Mesh.MeshSizeMax = 0.004;
+"""
+
+
+def test_geo_file_with_a_pin_gate_loads_and_fills(tmp_path):
+    from moldfiber.filling import FillSettings, fill
+    from moldfiber.rheology import make_viscosity
+
+    path = tmp_path / "pin.geo"
+    path.write_text(GEO)
+    cav = load_mesh(path, thickness={"cavity": 2e-3})
+    assert cav.gate_nodes.size == 1 and cav.gate_weights.tolist() == [1.0]
+    np.testing.assert_allclose(cav.mesh.p[:, cav.gate_nodes[0]], [0.025, 0.01], atol=1e-12)
+    res = fill(cav, make_viscosity(dict(law="newtonian", mu=500.0)), flow_rate=1e-6,
+               settings=FillSettings(kinematics=False, steps=30))
+    assert not res.short_shot and res.max_mass_error < 1e-10
+    assert res.fill_time_s == pytest.approx(0.05 * 0.02 * 2e-3 / 1e-6, rel=2e-3)
+    with pytest.raises(ValueError, match="need a gmsh-API .py script"):
+        load_mesh(path, params={"size": 1e-3}, thickness={"cavity": 2e-3})
