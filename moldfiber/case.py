@@ -178,8 +178,21 @@ def _viscosity(case):
     return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
 
 
-def run_case(case_path, out_dir, *, progress=True) -> dict:
-    """Run a case file; write ``summary.json`` and the VTK series into ``out_dir``; return the summary."""
+def _chain(*fns):
+    def call(step):
+        for fn in fns:
+            fn(step)
+
+    return call
+
+
+def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
+    """Run a case (file or :class:`Case`); write ``summary.json`` and the VTK series; return the summary.
+
+    ``on_step``: extra callables, each called with every
+    :class:`moldfiber.filling.FillStep` after the frame writer (e.g. the
+    orientation transport).
+    """
     from .io.fill_output import FrameWriter, probe_nodes
 
     wall0 = time.perf_counter()
@@ -195,7 +208,7 @@ def run_case(case_path, out_dir, *, progress=True) -> dict:
     writer = FrameWriter(out / "fill.pvd", cavity, case.output, probes)
     res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure, profile=pr.flow_rate_profile,
                max_pressure=pr.max_pressure, switchover=pr.switchover, end_time=pr.end_time, settings=settings,
-               callback=writer, progress=progress)
+               callback=_chain(writer, *on_step), progress=progress)
     writer.finish(res)
     summary = {
         "case": str(case.path), "mesh": str(case.mesh.file), "viscosity_law": visc.law,

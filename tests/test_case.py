@@ -70,7 +70,9 @@ def test_bad_case_files_name_key_and_file(strip_case, old, new, match):
 
 def test_run_case_writes_summary_and_vtk(strip_case, tmp_path):
     out = tmp_path / "out"
-    s = run_case(strip_case, out, progress=False)
+    seen = []
+    s = run_case(strip_case, out, progress=False, on_step=[lambda st: seen.append((st.time, st.L.shape))])
+    assert len(seen) == s["n_steps"] and seen[0][1] == (s["n_nodes"], 8, 3, 3)
     on_disk = json.loads((out / "summary.json").read_text())
     for key in ("fill_time_s", "time_s", "gate_pressure_Pa", "max_pressure_Pa", "filled_fraction", "n_nodes",
                 "n_layers", "n_steps", "wall_time_s"):
