@@ -40,14 +40,6 @@ def build(*, size=1.5e-3, R=0.05, r0=0.002, size_gate=None, grading=None):
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--size", type=float, default=1.5e-3)
-    ap.add_argument("--out", default="disk.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(2)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=1.5e-3, default_out="disk.msh", doc=__doc__)

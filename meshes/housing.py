@@ -67,14 +67,6 @@ def build(*, size=1.5e-3, gate_width=0.01):
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--size", type=float, default=1.5e-3)
-    ap.add_argument("--out", default="housing.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(2)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=1.5e-3, default_out="housing.msh", doc=__doc__)

@@ -41,14 +41,6 @@ def build(*, size=1.0e-3, Lx=0.08, Ly=0.08, gate_width=0.01, tab_length=0.005):
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--size", type=float, default=1.0e-3)
-    ap.add_argument("--out", default="plate.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(2)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=1.0e-3, default_out="plate.msh", doc=__doc__)

@@ -38,14 +38,6 @@ def build(*, size=1.0e-3, L=0.1, W=0.01, structured=True):
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--size", type=float, default=1.0e-3)
-    ap.add_argument("--out", default="strip.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(2)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=1.0e-3, default_out="strip.msh", doc=__doc__)

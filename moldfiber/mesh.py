@@ -246,3 +246,24 @@ def _build(raw, thickness, src) -> CavityMesh:
     logger.info("mesh %s: %d nodes, %d triangles, regions %s", src, p.shape[1], tri.shape[0], names)
     return CavityMesh(mesh=mesh, thickness=h, region=region, region_names=names, gate_nodes=gate_nodes,
                       gate_weights=gate_w, points=dict(raw["points"]), source=src)
+
+
+def script_main(build, *, default_size, default_out, doc=None, argv=None):
+    """Command line of a mesh script: ``python meshes/X.py --size S --out X.msh``.
+
+    Calls ``build(size=S)`` in a fresh gmsh model, meshes in 2D and writes the file.
+    """
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc)
+    ap.add_argument("--size", type=float, default=default_size, help="element size, m")
+    ap.add_argument("--out", default=default_out, help="output .msh file")
+    a = ap.parse_args(argv)
+    gmsh = _gmsh()
+    gmsh.initialize()
+    try:
+        build(size=a.size)
+        gmsh.model.mesh.generate(2)
+        gmsh.write(a.out)
+    finally:
+        gmsh.finalize()
