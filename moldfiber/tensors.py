@@ -303,18 +303,6 @@ def realize_field(A, tol, counts):
                 counts[m] += 1
 
 
-@pjit
-def _project_field(A, lo, changed):
-    n = A.shape[0]
-    nchunk = min(n, 256)
-    for c in prange(nchunk):
-        lam = np.empty(3)
-        R = np.empty((3, 3))
-        w = np.empty((3, 3))
-        for m in range(c * n // nchunk, (c + 1) * n // nchunk):
-            changed[m] = project_point(A[m], lo, lam, R, w)
-
-
 def project_realizable(A, *, tol=1e-10, warn=True):
     """Make orientation tensors realizable: symmetric, trace 1, eigenvalues in [0, 1].
 
@@ -340,10 +328,10 @@ def project_realizable(A, *, tol=1e-10, warn=True):
     tr = np.trace(A, axis1=-2, axis2=-1)
     A += ((1.0 - tr) / 3.0)[..., None, None] * np.eye(3)
     flat = np.ascontiguousarray(A.reshape(-1, 3, 3))
-    changed = np.zeros(flat.shape[0], dtype=np.bool_)
+    counts = np.zeros(flat.shape[0], dtype=np.int64)
     if flat.shape[0]:
-        _project_field(flat, -tol, changed)
-    n = int(changed.sum())
+        realize_field(flat, tol, counts)
+    n = int(counts.sum())
     if n and warn:
         warnings.warn(
             f"{n} orientation tensor(s) had an eigenvalue below -{tol:g} and were projected "
