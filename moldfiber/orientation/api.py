@@ -47,17 +47,20 @@ def check_velocity_gradient(L, name="L"):
     return L
 
 
+def flat_gradient(L, shape):
+    """Velocity gradients in kernel layout for a batch ``shape``: (N, 3, 3), or (1, 3, 3) if shared."""
+    if L.shape[:-2] == shape:
+        return np.ascontiguousarray(L.reshape(-1, 3, 3))
+    if L.ndim == 2:
+        return np.ascontiguousarray(L.reshape(1, 3, 3))
+    return np.ascontiguousarray(np.broadcast_to(L, shape + (3, 3)).reshape(-1, 3, 3))
+
+
 def batch(A, L):
     """Flatten A and L to kernel layout: A (N, 3, 3), L (N or 1, 3, 3), and the batch shape."""
     shape = np.broadcast_shapes(A.shape[:-2], L.shape[:-2])
     Af = np.ascontiguousarray(np.broadcast_to(A, shape + (3, 3)).reshape(-1, 3, 3))
-    if L.shape[:-2] == shape:
-        Lf = np.ascontiguousarray(L.reshape(-1, 3, 3))
-    elif L.ndim == 2:
-        Lf = np.ascontiguousarray(L.reshape(1, 3, 3))
-    else:
-        Lf = np.ascontiguousarray(np.broadcast_to(L, shape + (3, 3)).reshape(-1, 3, 3))
-    return Af, Lf, shape
+    return Af, flat_gradient(L, shape), shape
 
 
 def rate(A, L, *, model, closure="ibof", backend="numba", **params):

@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 from .._numba import pjit, prange
 from ..tensors import check_orientation_tensor, realize_field, realize_point
 from ._kernels import NWORK, rate_field, rate_point
-from .api import batch, check_velocity_gradient, resolve
+from .api import batch, check_velocity_gradient, flat_gradient, resolve
 
 INTEGRATORS = ("dopri5", "rk4", "lsoda")
 
@@ -129,7 +129,7 @@ def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_st
             stats[m, 3] = 1 if t < t_end else 0
 
 
-def _field_rate(kin, Af, Lfun):
+def _field_rate(kin, Lfun):
     def f(t, y):
         out = np.empty_like(y)
         rate_field(y, Lfun(t), kin.P, kin.closure, kin.flowdep, out)
@@ -251,8 +251,8 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
         L0 = check_velocity_gradient(L(0.0))
         Af, Lf, shape = batch(A0, L0)
 
-        def Lfun(t):
-            return batch(A0, check_velocity_gradient(L(t)))[1]
+        def Lfun(t):  # only L is re-flattened at each stage, not A0
+            return flat_gradient(check_velocity_gradient(L(t)), shape)
     else:
         Af, Lf, shape = batch(A0, check_velocity_gradient(L))
 
@@ -274,7 +274,7 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
             raise RuntimeError(f"dopri5: {int(stats[:, 3].sum())} point(s) did not reach t_end "
                                f"within max_steps={max_steps}")
     elif method == "dopri5":
-        y, acc, rej, failed = _dopri_shared(_field_rate(kin, Af, Lfun), y, t_end, rtol, atol,
+        y, acc, rej, failed = _dopri_shared(_field_rate(kin, Lfun), y, t_end, rtol, atol,
                                             realizability_tol, max_steps, counts)
         if failed:
             raise RuntimeError(f"dopri5: did not reach t_end within max_steps={max_steps}")
@@ -282,10 +282,10 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
     elif method == "rk4":
         if n_steps is None or int(n_steps) < 1:
             raise ValueError("method 'rk4' needs n_steps >= 1")
-        y = _rk4(_field_rate(kin, Af, Lfun), y, t_end, int(n_steps), realizability_tol, counts)
+        y = _rk4(_field_rate(kin, Lfun), y, t_end, int(n_steps), realizability_tol, counts)
         info.update(steps_total=int(n_steps), steps_max=int(n_steps), rejected_total=0)
     else:
-        f = _field_rate(kin, Af, Lfun)
+        f = _field_rate(kin, Lfun)
         sol = solve_ivp(lambda t, v: f(t, v.reshape(-1, 3, 3)).ravel(), (0.0, t_end), y.ravel(),
                         method="LSODA", rtol=rtol, atol=atol)
         if not sol.success:

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._numba import jit, pjit, prange
+from ..tensors import VOIGT
 
-# the six independent components of a symmetric 3x3 tensor
-_I6 = np.array([0, 1, 2, 1, 0, 0])
-_J6 = np.array([0, 1, 2, 2, 2, 1])
+# the six independent components of a symmetric 3x3 tensor, in Voigt order
+_I6 = np.array([i for i, _ in VOIGT])
+_J6 = np.array([j for _, j in VOIGT])
 
 
 @dataclass(frozen=True)
