@@ -23,7 +23,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["adjacency", "reachable", "front_factor", "inflow", "time_to_fill", "advance"]
+from .._numba import jit
+
+__all__ = ["adjacency", "reachable", "front_factor", "inflow", "time_to_fill", "advance", "advance_numpy"]
 
 _FULL = 1.0
 
@@ -92,6 +94,169 @@ def time_to_fill(f, V, Q) -> np.ndarray:
 
 def advance(f, V, Q, dt, W, active, *, max_pass=10000):
     """Add ``Q dt`` to the control volumes and pass the overflow on.
+
+    Each pass hands every overflowing node's excess to its non-full
+    neighbours, in proportion to the edge weights ``W``; an enclosed node
+    (no non-full neighbour) passes it to all its neighbours, so the excess
+    travels through the full region towards the front (after 50 passes the
+    rest is spread over the open nodes by size). The passes are synchronous
+    (Jacobi-like: the result does not depend on the node numbering) and
+    touch only the overflowing nodes and their neighbours (numba kernel;
+    the numpy twin :func:`advance_numpy` is the reference).
+
+    Parameters
+    ----------
+    f : ndarray, shape (n,)
+        Fill fractions before the step.
+    V : ndarray, shape (n,)
+        Control volumes, m^3.
+    Q : ndarray, shape (n,)
+        Inflow into each control volume, m^3/s.
+    dt : float
+        Step, s.
+    W : csr_matrix
+        Node graph (:func:`adjacency`).
+    active : ndarray of bool
+        Nodes that may take melt (connected to the gate).
+
+    Returns
+    -------
+    f : ndarray
+        Fill fractions after the step (``f = 1`` exactly for full nodes).
+    theta : ndarray
+        For nodes that became full in this step, the fraction of the step at
+        which they did (by the volume delivered so far); NaN elsewhere.
+    """
+    f = np.array(f, dtype=float)
+    was_full = f >= _FULL
+    vol_step = float(np.sum(Q) * dt)
+    t_fill = time_to_fill(f, V, Q)
+    theta = np.where((t_fill <= dt) & ~was_full, t_fill / dt if dt > 0 else 1.0, np.nan)
+    f += Q * dt / V
+    delivered = vol_step - float(np.sum(np.maximum(f - 1.0, 0.0) * V))
+    status = _redistribute(f, np.asarray(V, dtype=float), W.indptr, W.indices, W.data,
+                           np.asarray(active, dtype=np.bool_), was_full, theta, delivered, vol_step, max_pass)
+    if status == 1:
+        raise RuntimeError("control volumes overflow with no empty node left; the step was too long")
+    if status == 2:
+        raise RuntimeError("overflow redistribution did not converge")
+    f[np.isclose(f, 1.0, rtol=0, atol=1e-13)] = 1.0
+    f = np.minimum(f, 1.0)
+    late = (f >= _FULL) & ~was_full & np.isnan(theta)  # full by round-off
+    theta[late] = np.minimum(t_fill[late] / dt, 1.0) if dt > 0 else 1.0
+    return f, theta
+
+
+@jit
+def _redistribute(f, V, indptr, indices, w, active, was_full, theta, delivered, vol_step, max_pass):
+    """The overflow passes of :func:`advance` on ``f`` (in place); 0 done, 1 no open node, 2 no convergence."""
+    n = f.size
+    over = np.zeros(n)
+    recv = np.zeros(n)
+    touched = np.zeros(n, dtype=np.bool_)
+    donors = np.empty(n, dtype=np.int64)
+    nd = 0
+    for i in range(n):
+        if f[i] > 1.0:
+            donors[nd] = i
+            nd += 1
+    recips = np.empty(n, dtype=np.int64)
+    for it in range(max_pass):
+        total = 0.0
+        for q in range(nd):
+            i = donors[q]
+            over[i] = (f[i] - 1.0) * V[i]
+            total += over[i]
+        if total <= 1e-15 * max(vol_step, 1e-300):
+            return 0
+        for q in range(nd):
+            f[donors[q]] = 1.0
+        n_open = 0  # is any node still open? (the donors are full now)
+        for q in range(nd):
+            i = donors[q]
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                if f[j] < _FULL and active[j]:
+                    n_open = 1
+                    break
+            if n_open:
+                break
+        if not n_open:
+            for i in range(n):
+                if f[i] < _FULL and active[i]:
+                    n_open = 1
+                    break
+        if not n_open:
+            if total <= 1e-12 * vol_step:
+                return 0
+            return 1
+        nr = 0
+        enclosed_total = 0.0
+        for q in range(nd):
+            i = donors[q]
+            rs = 0.0
+            ra = 0.0
+            for p in range(indptr[i], indptr[i + 1]):
+                j = indices[p]
+                ra += w[p]
+                if f[j] < _FULL and active[j]:
+                    rs += w[p]
+            if rs > 0.0:
+                for p in range(indptr[i], indptr[i + 1]):
+                    j = indices[p]
+                    if f[j] < _FULL and active[j]:
+                        if not touched[j]:
+                            touched[j] = True
+                            recips[nr] = j
+                            nr += 1
+                        recv[j] += w[p] * (over[i] / rs)
+            elif it < 50:  # let the excess travel through the full region towards the front
+                for p in range(indptr[i], indptr[i + 1]):
+                    j = indices[p]
+                    if active[j]:
+                        if not touched[j]:
+                            touched[j] = True
+                            recips[nr] = j
+                            nr += 1
+                        recv[j] += w[p] * (over[i] / ra)
+            else:
+                enclosed_total += over[i]
+            over[i] = 0.0
+        if enclosed_total > 0.0:  # hand it to the open nodes in proportion to their size
+            v_open = 0.0
+            for i in range(n):
+                if f[i] < _FULL and active[i]:
+                    v_open += V[i]
+            for i in range(n):
+                if f[i] < _FULL and active[i]:
+                    if not touched[i]:
+                        touched[i] = True
+                        recips[nr] = i
+                        nr += 1
+                    recv[i] += V[i] * (enclosed_total / v_open)
+        gained = 0.0
+        for q in range(nr):
+            j = recips[q]
+            room = max((1.0 - f[j]) * V[j], 0.0)
+            gained += min(recv[j], room)
+        delivered += gained
+        nd = 0
+        for q in range(nr):
+            j = recips[q]
+            if f[j] + recv[j] / V[j] >= _FULL and np.isnan(theta[j]) and not was_full[j]:
+                theta[j] = min(1.0, delivered / vol_step) if vol_step > 0 else 1.0
+            f[j] += recv[j] / V[j]
+            recv[j] = 0.0
+            touched[j] = False
+            if f[j] > 1.0:
+                donors[nd] = j
+                nd += 1
+    return 2
+
+
+def advance_numpy(f, V, Q, dt, W, active, *, max_pass=10000):
+    """Numpy twin of :func:`advance` (the reference its kernel is tested against; one sparse
+    product per pass over all nodes, 10x slower on the 52k plate).
 
     Parameters
     ----------

@@ -64,7 +64,7 @@ def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, ta
     u = L = mz = None
     if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
         u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab, nodes=np.flatnonzero(wet))
-        mz = manas_zloczower(L)  # 0.5 where L = 0
+        mz = manas_zloczower(L, check=False)  # 0.5 where L = 0
     gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
     return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
                     q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total)

@@ -45,7 +45,7 @@ def _mz_field(L, clip, out):
         out[n] = mz_point(L[n], clip)
 
 
-def manas_zloczower(L, *, clip=False):
+def manas_zloczower(L, *, clip=False, check=True):
     """Flow-type number of every velocity gradient in a field.
 
     Parameters
@@ -54,6 +54,9 @@ def manas_zloczower(L, *, clip=False):
         Velocity gradients, ``L[..., i, j] = du_i/dx_j`` in 1/s.
     clip : bool
         Clip below at 0.5, as the flow-dependent model does (seed eq. 44).
+    check : bool
+        Reject NaN and inf (the fill loop, whose L is finite by construction, skips the
+        scan: 20 ms a step on the 52k-node plate).
 
     Returns
     -------
@@ -63,7 +66,7 @@ def manas_zloczower(L, *, clip=False):
     L = np.asarray(L, dtype=float)
     if L.shape[-2:] != (3, 3):
         raise ValueError(f"velocity gradient L must have shape (..., 3, 3), got {L.shape}")
-    if not np.all(np.isfinite(L)):
+    if check and not np.all(np.isfinite(L)):
         raise ValueError("velocity gradient L contains NaN or inf")
     flat = np.ascontiguousarray(L.reshape(-1, 3, 3))
     out = np.empty(flat.shape[0])
