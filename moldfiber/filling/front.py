@@ -127,6 +127,19 @@ def advance(f, V, Q, dt, W, active, *, max_pass=10000):
         For nodes that became full in this step, the fraction of the step at
         which they did (by the volume delivered so far); NaN elsewhere.
     """
+    f, was_full, vol_step, t_fill, theta, delivered = _start(f, V, Q, dt)
+    status = _redistribute(f, np.asarray(V, dtype=float), W.indptr, W.indices, W.data,
+                           np.asarray(active, dtype=np.bool_), was_full, theta, delivered, vol_step, max_pass)
+    if status == 1:
+        raise RuntimeError("control volumes overflow with no empty node left; the step was too long")
+    if status == 2:
+        raise RuntimeError("overflow redistribution did not converge")
+    return _finish(f, theta, was_full, t_fill, dt)
+
+
+def _start(f, V, Q, dt):
+    """Add ``Q dt``: the fill fractions (a copy), who was full, the step volume, the fill times, the
+    fill instants of nodes filled by their own inflow, and the volume delivered without overflow."""
     f = np.array(f, dtype=float)
     was_full = f >= _FULL
     vol_step = float(np.sum(Q) * dt)
@@ -134,12 +147,11 @@ def advance(f, V, Q, dt, W, active, *, max_pass=10000):
     theta = np.where((t_fill <= dt) & ~was_full, t_fill / dt if dt > 0 else 1.0, np.nan)
     f += Q * dt / V
     delivered = vol_step - float(np.sum(np.maximum(f - 1.0, 0.0) * V))
-    status = _redistribute(f, np.asarray(V, dtype=float), W.indptr, W.indices, W.data,
-                           np.asarray(active, dtype=np.bool_), was_full, theta, delivered, vol_step, max_pass)
-    if status == 1:
-        raise RuntimeError("control volumes overflow with no empty node left; the step was too long")
-    if status == 2:
-        raise RuntimeError("overflow redistribution did not converge")
+    return f, was_full, vol_step, t_fill, theta, delivered
+
+
+def _finish(f, theta, was_full, t_fill, dt):
+    """Round full nodes to exactly 1 and give the fill instant of nodes full by round-off."""
     f[np.isclose(f, 1.0, rtol=0, atol=1e-13)] = 1.0
     f = np.minimum(f, 1.0)
     late = (f >= _FULL) & ~was_full & np.isnan(theta)  # full by round-off
@@ -255,39 +267,9 @@ def _redistribute(f, V, indptr, indices, w, active, was_full, theta, delivered, 
 
 
 def advance_numpy(f, V, Q, dt, W, active, *, max_pass=10000):
-    """Numpy twin of :func:`advance` (the reference its kernel is tested against; one sparse
-    product per pass over all nodes, 10x slower on the 52k plate).
-
-    Parameters
-    ----------
-    f : ndarray, shape (n,)
-        Fill fractions before the step.
-    V : ndarray, shape (n,)
-        Control volumes, m^3.
-    Q : ndarray, shape (n,)
-        Inflow into each control volume, m^3/s.
-    dt : float
-        Step, s.
-    W : csr_matrix
-        Node graph (:func:`adjacency`).
-    active : ndarray of bool
-        Nodes that may take melt (connected to the gate).
-
-    Returns
-    -------
-    f : ndarray
-        Fill fractions after the step (``f = 1`` exactly for full nodes).
-    theta : ndarray
-        For nodes that became full in this step, the fraction of the step at
-        which they did (by the volume delivered so far); NaN elsewhere.
-    """
-    f = f.copy()
-    was_full = f >= _FULL
-    vol_step = float(np.sum(Q) * dt)
-    t_fill = time_to_fill(f, V, Q)
-    theta = np.where((t_fill <= dt) & ~was_full, t_fill / dt if dt > 0 else 1.0, np.nan)
-    f += Q * dt / V
-    delivered = vol_step - float(np.sum(np.maximum(f - 1.0, 0.0) * V))
+    """Numpy twin of :func:`advance`, same arguments and results (the reference its kernel is
+    tested against; one sparse product per pass over all nodes, 10x slower on the 52k plate)."""
+    f, was_full, vol_step, t_fill, theta, delivered = _start(f, V, Q, dt)
     for it in range(max_pass):
         over = np.maximum(f - 1.0, 0.0) * V
         total = over.sum()
@@ -316,11 +298,7 @@ def advance_numpy(f, V, Q, dt, W, active, *, max_pass=10000):
         theta[newly] = min(1.0, delivered / vol_step) if vol_step > 0 else 1.0
     else:
         raise RuntimeError("overflow redistribution did not converge")
-    f[np.isclose(f, 1.0, rtol=0, atol=1e-13)] = 1.0
-    f = np.minimum(f, 1.0)
-    late = (f >= _FULL) & ~was_full & np.isnan(theta)  # full by round-off
-    theta[late] = np.minimum(t_fill[late] / dt, 1.0) if dt > 0 else 1.0
-    return f, theta
+    return _finish(f, theta, was_full, t_fill, dt)
 
 
 def connected(W, mask) -> np.ndarray:

@@ -1,6 +1,8 @@
 """One fill step as the orientation transport sees it: the :class:`FillStep` and how it is built."""
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -16,6 +18,11 @@ class FillStep:
 
     ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
     kinematics are set on wet nodes and are zero elsewhere).
+
+    The layer fields ``u``, ``L`` and ``mz`` are computed on first access
+    (a step nobody asks them of costs no layer kinematics: frames, probes
+    and the orientation transport read them only on their own steps); they
+    are None when the fill runs without kinematics.
     """
 
     index: int
@@ -29,22 +36,42 @@ class FillStep:
     q: np.ndarray  # (n, 2) m^2/s, flow per unit width
     dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
     z: np.ndarray  # (n, k) m, layer positions
-    u: np.ndarray | None  # (n, k, 3) m/s
-    L: np.ndarray | None  # (n, k, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
-    mz: np.ndarray | None  # (n, k) Manas-Zloczower number (unclipped)
     shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
     gate_pressure: float  # Pa
     flow_rate: float  # m^3/s
+    layers: object = field(default=None, repr=False)  # () -> (u, L, mz), called once on first access
+
+    @cached_property
+    def _layer_fields(self):
+        return self.layers() if self.layers is not None else (None, None, None)
+
+    @property
+    def u(self) -> np.ndarray | None:
+        """(n, k, 3) m/s, layer velocities."""
+        return self._layer_fields[0]
+
+    @property
+    def L(self) -> np.ndarray | None:
+        """(n, k, 3, 3) 1/s, ``L[..., i, j] = du_i/dx_j``."""
+        return self._layer_fields[1]
+
+    @property
+    def mz(self) -> np.ndarray | None:
+        """(n, k) Manas-Zloczower number (unclipped; 0.5 where L = 0)."""
+        return self._layer_fields[2]
 
 
 
-def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops):
+def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops,
+                    account=None):
     """Assemble the :class:`FillStep` of one step from its pressure field.
 
     Recovers nodal ``grad p``, ``q = -S grad p`` and ``dq/dx`` by area-weighted
     averaging over the wet triangles (those with a full node; ``dq`` gets one
-    extra smoothing pass), then the layer kinematics and Mz on the wet nodes.
-    ``ops`` are the node-triangle incidence and the sparse P1 gradient operator.
+    extra smoothing pass); the layer kinematics and Mz on the wet nodes follow
+    when first asked for. ``ops`` are the node-triangle incidence and the
+    sparse P1 gradient operator; ``account(seconds)`` receives the time of
+    the deferred layer kinematics.
     """
     T, Gop = ops
     ne = t_el.shape[1]
@@ -61,10 +88,15 @@ def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, ta
     dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
     G = np.linalg.norm(gp, axis=1)
     z = b_node[:, None] * zeta[None, :]
-    u = L = mz = None
+    layers = None
     if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
-        u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab, nodes=np.flatnonzero(wet))
-        mz = manas_zloczower(L, check=False)  # 0.5 where L = 0
+        def layers():
+            t0 = time.perf_counter()
+            u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab, nodes=np.flatnonzero(wet))
+            mz = manas_zloczower(L, check=False)  # 0.5 where L = 0
+            if account is not None:
+                account(time.perf_counter() - t0)
+            return u, L, mz
     gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
     return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
-                    q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total)
+                    q=q, dq=dq, z=z, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total, layers=layers)

@@ -167,6 +167,10 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     t, k = 0.0, 0
     last_p = None  # (rate, step volume) of the last pressure-controlled step
     wall0 = time.perf_counter()
+
+    def account(seconds):  # the layer kinematics a callback asked for
+        res.kinematics_time_s += seconds
+
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
         if not mode_p and injected >= switchover * V_total and res.gate_pressure_Pa:
@@ -213,7 +217,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         if callback is not None:
             tk = time.perf_counter()
             step = step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
-                                   p_gate, total, n, ops)
+                                   p_gate, total, n, ops, account=account)
             res.kinematics_time_s += time.perf_counter() - tk   # the callbacks' own time is theirs
             callback(step)
         f, theta = fr.advance(f, V, Q, dt, W, active)

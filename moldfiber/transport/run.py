@@ -127,9 +127,10 @@ class OrientationRun:
         return A
 
     def __call__(self, s):
-        if s.u is None or s.L is None:
+        if s.layers is None:
             raise ValueError("the orientation transport needs the layer kinematics "
                              "(FillSettings.kinematics = True)")
+        s.L  # the layer kinematics are the fill's (computed on first access): not in the transport's time
         t0 = time.perf_counter()
         self.fill_time[s.filled & (self.fill_time < 0)] = s.time
         if self.half and not self._symmetric(s):
