@@ -5,7 +5,8 @@ Run: ``python benchmarks/orientation_cases.py`` (about 5 min on 2 cores);
 ``--no-housing``. Prints, per run: nodes, layers, steps, the time of flow
 (pressure solves), kinematics (layer velocities, L, Mz), orientation
 transport (coupled SUPG + kinetics), orientation output (VTK, profiles,
-maps), other (meshing, fill frames), the total, and the transport's work
+maps), other (meshing, fill frames), the overlap (the transport runs in a
+worker thread beside the fill: total = the stages - overlap), the total, and the transport's work
 counters (node-layer steps, solves, rate evaluations, what was skipped).
 
 A warm-up run on a coarse plate compiles the numba kernels first, so the
@@ -46,15 +47,15 @@ def main():
     run("plate", 4e-3, frames=False)  # warm-up: compile
     jobs = [("plate", h) for h in a.plate_sizes] + ([] if a.no_housing else [("housing", a.housing_size)])
     print("| case | size m | nodes | layers | steps | flow s | kinematics s | orientation s | output s | other s "
-          "| total s | node-layer steps | solves | rate evals | steady skipped | mirrored layers |")
-    print("|" + "---|" * 16)
+          "| overlap s | total s | node-layer steps | solves | rate evals | steady skipped | mirrored layers |")
+    print("|" + "---|" * 17)
     for name, h in jobs:
         s = run(name, h)
         t, o = s["time_split_s"], s["orientation"]
         st = o["stats"]
         print(f"| {name} | {h:g} | {s['n_nodes']} | {s['n_layers']} | {s['n_steps']} | {t['flow']:.1f} | "
               f"{t['kinematics']:.1f} | {t['orientation']:.1f} | {t['orientation_output']:.1f} | {t['other']:.1f} | "
-              f"{t['total']:.1f} | {st['node_layer_steps']} | {st['updates']} | {st['rate_evaluations']} | "
+              f"{t['overlap']:.1f} | {t['total']:.1f} | {st['node_layer_steps']} | {st['updates']} | {st['rate_evaluations']} | "
               f"{o['skipped']['steady_fraction']:.0%} | {o['skipped']['mirrored_layers']} |", flush=True)
     print("Targets (issue 4): the plate at >= 20k nodes, 20 layers, fill + orientation < 60 s; the housing < 180 s.")
 

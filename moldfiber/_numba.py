@@ -4,16 +4,20 @@ Kernels take only arrays and scalars. ``jit`` is for serial point kernels,
 ``pjit`` for the field loops that run over points with ``prange``.
 ``fastmath`` stays off: the kernels are checked against their numpy twins
 to 1e-12 and reassociation would cost reproducibility for little speed.
+Every kernel releases the GIL (``nogil``): the orientation transport runs in
+a worker thread beside the fill loop (see :mod:`moldfiber.transport.run`);
+the ``omp`` threading layer numba picks here is safe for parallel kernels
+called from two threads at once.
 """
 
 import numba
 
-jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+jit = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
 
 def pjit(func):
     """Compile a parallel field kernel (``prange`` over points)."""
-    return numba.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")(func)
+    return numba.njit(cache=True, parallel=True, fastmath=False, error_model="numpy", nogil=True)(func)
 
 
 prange = numba.prange

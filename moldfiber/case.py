@@ -312,8 +312,11 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
         "flow": res.solve_time_s, "kinematics": res.kinematics_time_s,
         "orientation": orientation["time_s"] if isinstance(orientation, dict) else 0.0,
         "orientation_output": orientation["output_time_s"] if isinstance(orientation, dict) else 0.0,
+        # the transport ran in a worker thread beside the fill: this much of the stages overlapped
+        "overlap": orientation["overlap_s"] if isinstance(orientation, dict) else 0.0,
         "total": summary["wall_time_s"]}
     ts = summary["time_split_s"]
-    ts["other"] = ts["total"] - sum(v for k, v in ts.items() if k != "total")   # meshing, fill frames, setup
+    # meshing, fill frames, setup: total = flow + kinematics + orientation + output + other - overlap
+    ts["other"] = ts["total"] + ts["overlap"] - sum(v for k, v in ts.items() if k not in ("total", "overlap"))
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary

@@ -66,7 +66,9 @@ def _digest(s, out) -> str:
     t = s["time_split_s"]
     lines.append(f"wall time {t['total']:.1f} s: flow {t['flow']:.1f}, kinematics {t['kinematics']:.1f}, "
                  f"orientation {t['orientation']:.1f}, orientation output {t['orientation_output']:.1f}, "
-                 f"other {t['other']:.1f}")
+                 f"other {t['other']:.1f}"
+                 + (f"; {t['overlap']:.1f} s of it ran side by side (orientation beside the fill)"
+                    if t.get("overlap", 0.0) > 0 else ""))
     files = [f"{out}/summary.json", s["vtk"]]
     if isinstance(s["orientation"], dict):
         files += [s["orientation"]["vtk"], s["orientation"]["map_png"]]

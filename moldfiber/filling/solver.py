@@ -8,6 +8,7 @@ returns a :class:`FillResult` with the histories.
 """
 
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -168,8 +169,11 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     last_p = None  # (rate, step volume) of the last pressure-controlled step
     wall0 = time.perf_counter()
 
-    def account(seconds):  # the layer kinematics a callback asked for
-        res.kinematics_time_s += seconds
+    lock = threading.Lock()
+
+    def account(seconds):  # the layer kinematics a callback asked for (maybe from its worker thread)
+        with lock:
+            res.kinematics_time_s += seconds
 
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
@@ -218,7 +222,8 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
             tk = time.perf_counter()
             step = step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
                                    p_gate, total, n, ops, account=account)
-            res.kinematics_time_s += time.perf_counter() - tk   # the callbacks' own time is theirs
+            with lock:
+                res.kinematics_time_s += time.perf_counter() - tk   # the callbacks' own time is theirs
             callback(step)
         f, theta = fr.advance(f, V, Q, dt, W, active)
         new = ~np.isnan(theta)
