@@ -59,3 +59,31 @@ def test_an_error_in_the_worker_reaches_the_caller(monkeypatch, tmp_path):
     monkeypatch.setattr(run_mod.OrientationTransport, "step", failing)
     with pytest.raises(RuntimeError, match="kinetics blew up at step 3"):
         run_case(_coarse_plate(), tmp_path, progress=False)
+
+
+def test_kinematics_losing_their_symmetry_mid_fill_switch_to_all_layers(monkeypatch, tmp_path):
+    """From the 20th step the lower layers' gradients are 1 % stronger: from there on every layer is
+    computed (pipelined and in sequence alike, bit for bit)."""
+    import moldfiber.filling.kinematics as kin
+
+    orig = kin.layer_kinematics
+    calls = []
+
+    def skewed(*a, **k):
+        u, L = orig(*a, **k)
+        calls.append(1)
+        if len(calls) >= 20:
+            L[:, : L.shape[1] // 2] *= 1.01
+        return u, L
+
+    monkeypatch.setattr(kin, "layer_kinematics", skewed)
+    runs = {}
+    for pipeline in (False, True):
+        calls.clear()
+        runs[pipeline] = _run(monkeypatch, tmp_path, pipeline, f"skew{pipeline}")
+    (s_seq, A_seq), (s_par, A_par) = runs[False], runs[True]
+    np.testing.assert_array_equal(A_par, A_seq)
+    for s in (s_seq, s_par):
+        o = s["orientation"]
+        assert o["skipped"]["mirrored_layers"] == 0
+        assert "symmetry lost at step" in o["skipped"]["mirrored_note"]

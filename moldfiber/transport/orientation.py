@@ -201,21 +201,38 @@ class OrientationTransport:
         self.stats.advection_substeps += n_sub
         self.stats.time_advection_s += time.perf_counter() - t0
 
-    def _coupled(self, dt, u, L, new, gate, order):
-        """One backward-Euler step of the coupled SUPG system (see :mod:`.coupled`)."""
-        t0 = time.perf_counter()
+    def prepare(self, u, L, filled, gate=None, potential=None):
+        """The parts of a coupled step that depend only on its inputs, not on the state of A.
+
+        The SUPG matrices of every layer, the lumped mass, the rows to solve
+        and the sweep order; pass the result to :meth:`step` as ``prepared``.
+        The pipelined orientation run (:mod:`.run`) builds them in the fill's
+        thread while the previous step is still being solved. ``filled`` must
+        contain every node filled so far (a fill's filled set only grows).
+        """
         g, pat = self.geom, self.pattern
-        elem_active = self.filled[g.tri].all(axis=1)
+        filled = np.asarray(filled, dtype=bool) | self.filled
+        elem_active = filled[g.tri].all(axis=1)
         mass = g.lumped_mass(elem_active)
-        solve_row = self.filled & (mass > 0)
+        solve_row = filled & (mass > 0)
         if gate is not None and len(gate):
             solve_row[gate] = False
-        u = np.ascontiguousarray(u[..., :2], dtype=float)
+        u = np.ascontiguousarray(np.asarray(u)[..., :2], dtype=float)
         L = np.ascontiguousarray(L, dtype=float)
         K = self.n_layers
         C = np.empty((K, pat.indices.size))
         W = np.empty_like(C)
         assemble_supg_cw(g.tri, g.grad, g.area, elem_active, pat.elem_pos, u, L, self.stiff_lumping, C, W)
+        order = np.arange(g.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
+        return dict(filled=filled, mass=mass, solve_row=solve_row, u=u, L=L, C=C, W=W,
+                    order=np.asarray(order, dtype=np.int64))
+
+    def _coupled(self, dt, prep, new, gate):
+        """One backward-Euler step of the coupled SUPG system (see :mod:`.coupled`)."""
+        t0 = time.perf_counter()
+        g, pat = self.geom, self.pattern
+        mass, solve_row, L, C, W, order = (prep[k] for k in ("mass", "solve_row", "L", "C", "W", "order"))
+        K = self.n_layers
         A6 = np.empty((K, g.n_nodes, 6))                   # layer-major Voigt
         cp.pack_layer_major(self.A, A6)
         A_old = A6.copy()
@@ -231,8 +248,7 @@ class OrientationTransport:
         stats = np.zeros((K, cp.N_STATS), dtype=np.int64)
         change = np.zeros((K, g.n_nodes))
         cp.coupled_gauss_seidel(pat.indptr, pat.indices, pat.diag, C, W, mass, float(dt), solve_row,
-                                fresh,
-                                np.asarray(order, dtype=np.int64), A_old, Lk, self.kin.P, self.kin.closure,
+                                fresh, order, A_old, Lk, self.kin.P, self.kin.closure,
                                 self.kin.flowdep, A6, self._F, self._J, self._J_ok, self.tol, self.max_sweeps,
                                 self.max_newton, self.max_visits, self.realizability_tol, stats, change)
         self.last_change = change.T
@@ -266,13 +282,14 @@ class OrientationTransport:
                               "cases are counted in the stats (unconverged_steps), not warned about",
                               RuntimeWarning, stacklevel=3)
 
-    def step(self, dt, u, L, filled, gate=None, potential=None):
+    def step(self, dt, u, L, filled, gate=None, potential=None, prepared=None):
         """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
 
         ``filled`` (N,) bool is the filled region at the end of the step;
         ``gate`` the node indices held at the inlet orientation; ``potential``
         (N,) a field that decreases along the flow (the pressure), which
         orders the implicit solver's sweeps (default: node order).
+        ``prepared``: :meth:`prepare` of the same inputs, made beforehand (coupled solver).
         """
         filled = np.asarray(filled, dtype=bool)
         u = np.asarray(u)[..., :2]
@@ -280,11 +297,15 @@ class OrientationTransport:
         if new.any():
             self._initialize_new(new, u, gate)
         self.filled |= filled
-        order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
         if self.coupling == "implicit":
-            self._coupled(dt, u, L, new, gate, order)
+            prep = self.prepare(u, L, filled, gate, potential) if prepared is None else prepared
+            if not np.array_equal(prep["filled"], self.filled):
+                raise ValueError("prepared step: its filled set is not the transport's (prepare() it "
+                                 "after the previous step's filled nodes, with every node filled so far)")
+            self._coupled(dt, prep, new, gate)
             self.stats.steps += 1
             return
+        order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
         elem_active = self.filled[self.geom.tri].all(axis=1)
         nodes = np.flatnonzero(self.filled)
         # Strang splitting: advection half steps around the kinetics

@@ -98,6 +98,7 @@ class OrientationRun:
         self._pool = None
         self._pending = None
         self.wait_s = 0.0     # the caller waiting for the worker, s
+        self.prep_s = 0.0     # the caller preparing the steps (symmetry check, SUPG matrices), s
         self.busy_s = 0.0     # the worker busy (kinematics it asked for, transport, frames), s
         self.pipelined_steps = 0
         self.K = int(n_layers)
@@ -163,14 +164,26 @@ class OrientationRun:
         if s.layers is None:
             raise ValueError("the orientation transport needs the layer kinematics "
                              "(FillSettings.kinematics = True)")
+        s.L  # the layer kinematics (computed on first access) here, while the worker is still busy
+        t0 = time.perf_counter()
+        if self.half and not self._symmetric(s):   # only this thread switches to all layers
+            self.wait()
+            self.symmetry_broken_at = s.index
+            self._full_layers()
+        layers = slice(self.K // 2, self.K) if self.half else slice(None)   # views, not copies
+        u, L = s.u[:, layers], s.L[:, layers]
+        # the SUPG matrices of the step need only its inputs: built here, beside the worker
+        prep = (self.tr.prepare(u, L, s.filled, gate=self.gate, potential=s.pressure)
+                if self.tr.coupling == "implicit" else None)
+        self.prep_s += time.perf_counter() - t0   # (the worker adds to time_s: no shared counter)
         self.wait()
         if self.pipeline and _threadsafe_numba():
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="moldfiber-orientation")
-            self._pending = self._pool.submit(self._advance, s, True)
+            self._pending = self._pool.submit(self._advance, s, u, L, prep, True)
             self.pipelined_steps += 1
         else:
-            self._advance(s)
+            self._advance(s, u, L, prep)
 
     def wait(self):
         """Join the step running in the worker thread (re-raising its error) and count the wait."""
@@ -191,27 +204,22 @@ class OrientationRun:
                 self._pool.shutdown()
                 self._pool = None
 
-    def _advance(self, s, pipelined=False):
+    def _advance(self, s, u, L, prep, pipelined=False):
         t_busy = time.perf_counter()
         try:
-            self._step(s)
+            self._step(s, u, L, prep)
         finally:
             if pipelined:
                 self.busy_s += time.perf_counter() - t_busy
 
-    def _step(self, s):
-        s.L  # the layer kinematics are the fill's (computed on first access): not in the transport's time
+    def _step(self, s, u, L, prep):
         t0 = time.perf_counter()
         self.fill_time[s.filled & (self.fill_time < 0)] = s.time
-        if self.half and not self._symmetric(s):
-            self.symmetry_broken_at = s.index
-            self._full_layers()
-        layers = slice(self.K // 2, self.K) if self.half else slice(None)   # views, not copies
-        u, L = s.u[:, layers], s.L[:, layers]
+        layers = slice(self.K // 2, self.K) if self.half else slice(None)
         filled = s.filled
         mz = s.mz[:, layers][filled]
         self.mz_counts += [int(np.sum(mz <= 0.5)), int(np.sum(mz >= 1.0)), mz.size]
-        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure)
+        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure, prepared=prep)
         self.steps += 1
         self.last = s
         self.time_s += time.perf_counter() - t0
@@ -251,7 +259,7 @@ class OrientationRun:
         return {
             "model": self._kw["model"], "closure": self._kw["closure"], "params": self._kw["params"],
             "inlet": self.inlet.tolist(), "coupling": self.tr.coupling, "tol": self.tr.tol,
-            "n_steps": self.steps, "time_s": self.time_s, "output_time_s": self.output_s,
+            "n_steps": self.steps, "time_s": self.time_s + self.prep_s, "output_time_s": self.output_s,
             "pipelined_steps": self.pipelined_steps, "wait_s": self.wait_s,
             "overlap_s": max(self.busy_s - self.wait_s, 0.0),
             "realizability_corrections": st["projections"],
@@ -261,7 +269,7 @@ class OrientationRun:
                                   "kinematics): half the transport work" if saved_layers else
                                   "no layers mirrored" + (f" (symmetry lost at step {self.symmetry_broken_at})"
                                                           if self.symmetry_broken_at is not None else "")),
-                "mirrored_saved_time_s_estimate": self.time_s if saved_layers else 0.0,
+                "mirrored_saved_time_s_estimate": self.time_s + self.prep_s if saved_layers else 0.0,
                 "steady_node_layer_solves": st["skipped_steady"],
                 "steady_saved_rate_evaluations_estimate": int(st["skipped_steady"] * st["rate_evaluations"]
                                                               / max(st["updates"], 1)),
