@@ -16,6 +16,7 @@ figures are those of a user's second run (compiled kernels are cached on disk).
 import argparse
 import dataclasses
 import os
+import sys
 import tempfile
 import time
 import warnings
@@ -24,6 +25,28 @@ from pathlib import Path
 from moldfiber.case import load_case, run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # orientation_rate's helpers
+
+
+def rate_cost_us():
+    """Single-thread cost of one flow-dependent + IBOF rate evaluation, us (best of 5, 2e4 points)."""
+    import numba
+    import numpy as np
+
+    from moldfiber.orientation import resolve
+    from moldfiber.orientation._kernels import rate_field
+    from orientation_rate import best_time, random_field
+
+    kin = resolve("flow_dependent", material="pbt_gf30")
+    A, L = random_field(20000, np.random.default_rng(0), scale=100.0)
+    out = np.empty_like(A)
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        t = best_time(lambda: rate_field(A, L, kin.P, kin.closure, kin.flowdep, out), 5)
+    finally:
+        numba.set_num_threads(old)
+    return 1e6 * t / A.shape[0]
 
 
 def run(name, size, frames=True):
@@ -45,16 +68,23 @@ def main():
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.2f}, "
           f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'all')}")
     run("plate", 4e-3, frames=False)  # warm-up: compile
+    t_rate = rate_cost_us()
+    print(f"one rate evaluation (flow-dependent + IBOF, one thread): {t_rate:.2f} us; 'kinetics' below is "
+          f"rate evaluations x that / 2 threads (an estimate: the coupled solver does both at once), "
+          f"'transport' the rest of the orientation time")
     jobs = [("plate", h) for h in a.plate_sizes] + ([] if a.no_housing else [("housing", a.housing_size)])
-    print("| case | size m | nodes | layers | steps | flow s | kinematics s | orientation s | output s | other s "
-          "| overlap s | total s | node-layer steps | solves | rate evals | steady skipped | mirrored layers |")
+    print("| case | size m | nodes | layers | steps | flow s | kinematics s | orientation s (kinetics / transport) "
+          "| output s | other s | overlap s | total s | node-layer steps | solves | rate evals | steady skipped "
+          "| mirrored layers |")
     print("|" + "---|" * 17)
     for name, h in jobs:
         s = run(name, h)
         t, o = s["time_split_s"], s["orientation"]
         st = o["stats"]
         print(f"| {name} | {h:g} | {s['n_nodes']} | {s['n_layers']} | {s['n_steps']} | {t['flow']:.1f} | "
-              f"{t['kinematics']:.1f} | {t['orientation']:.1f} | {t['orientation_output']:.1f} | {t['other']:.1f} | "
+              f"{t['kinematics']:.1f} | {t['orientation']:.1f} ({st['rate_evaluations'] * t_rate * 1e-6 / 2:.1f} / "
+              f"{t['orientation'] - st['rate_evaluations'] * t_rate * 1e-6 / 2:.1f}) | {t['orientation_output']:.1f} | "
+              f"{t['other']:.1f} | "
               f"{t['overlap']:.1f} | {t['total']:.1f} | {st['node_layer_steps']} | {st['updates']} | {st['rate_evaluations']} | "
               f"{o['skipped']['steady_fraction']:.0%} | {o['skipped']['mirrored_layers']} |", flush=True)
     print("Targets (issue 4): the plate at >= 20k nodes, 20 layers, fill + orientation < 60 s; the housing < 180 s.")
