@@ -27,7 +27,9 @@ Euler is L-stable: a strain per step ``gamma_dot h_i`` far above 1 (the
 layers next to the walls) drives A to its local steady state without
 sub-steps. A node whose residual is already below ``tol`` is skipped (flow
 stopped, or A steady along its streamline), so the work concentrates at the
-front. Newton works on the trace-1 manifold, keeps each node-layer's
+front; Newton stops at the same ``tol`` (stopping at ``tol / 2`` cost 8 %
+more rate evaluations on the 7.6k plate for the same profiles: RMSD against
+tol 1e-5 of 0.0004 / 0.0010 / 0.0013 at pos1..3 either way). Newton works on the trace-1 manifold, keeps each node-layer's
 Jacobian between solves (chord iterations, renewed when the contraction is
 poor) and is damped (backtracking). Should it fail (far from the solution
 at a large ``gamma_dot h_i``, or where the pARD diffusion tensor, defined in
@@ -400,7 +402,7 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                     st[ST_FROZEN] += 1
                     continue
                 st[ST_UPDATES] += 1
-                ok, jok = _backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, 0.5 * tol, max_newton, work,
+                ok, jok = _backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, work,
                                           Jst[k, i], jac_ok[k, i], st)
                 jac_ok[k, i] = jok
                 if not ok:  # the exact flow map of the kinetics over h from B
@@ -419,7 +421,7 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                             for c in range(6):
                                 x0[c] = x[c]
                             good, _ = _backward_euler(x, fx, x0, h / 64.0, L[k, i], P, closure, flowdep,
-                                                      0.5 * tol, max_newton, work, Jst[k, i], False, st)
+                                                      tol, max_newton, work, Jst[k, i], False, st)
                             ok = ok and good
                         if not ok:  # keep the advected value B (realizable after _realize6), counted
                             st[ST_FAILED] += 1
