@@ -35,16 +35,22 @@ class FillStep:
     shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
     gate_pressure: float  # Pa
     flow_rate: float  # m^3/s
+    temperature: np.ndarray | None = None  # (n, k) K, layer temperatures at the step start (thermal fills)
+    frozen: np.ndarray | None = None  # (n, k) bool, layers below the no-flow temperature (thermal fills)
+    phase: str = "fill"  # "fill" or "pack" (thermal fills: packing and holding after the fill)
 
 
 
-def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops):
+def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops,
+                    layers=None):
     """Assemble the :class:`FillStep` of one step from its pressure field.
 
     Recovers nodal ``grad p``, ``q = -S grad p`` and ``dq/dx`` by area-weighted
     averaging over the wet triangles (those with a full node; ``dq`` gets one
     extra smoothing pass), then the layer kinematics and Mz on the wet nodes.
     ``ops`` are the node-triangle incidence and the sparse P1 gradient operator.
+    ``layers`` (thermal fills): ``(grad_p, q, dq, wet) -> (u, L, shear_rate_avg, extra)`` replaces
+    the isothermal layer kinematics; ``extra`` holds further FillStep fields.
     """
     T, Gop = ops
     ne = t_el.shape[1]
@@ -62,6 +68,12 @@ def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, ta
     G = np.linalg.norm(gp, axis=1)
     z = b_node[:, None] * zeta[None, :]
     u = L = mz = None
+    if layers is not None:
+        u, L, gam, extra = layers(gp, q, dq, wet)
+        mz = manas_zloczower(L)
+        return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                        q=q, dq=dq, z=z, u=u, L=L, mz=mz, shear_rate_avg=gam, gate_pressure=p_gate,
+                        flow_rate=total, **extra)
     if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
         u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab, nodes=np.flatnonzero(wet))
         mz = manas_zloczower(L)  # 0.5 where L = 0

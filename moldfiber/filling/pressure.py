@@ -22,7 +22,7 @@ __all__ = ["picard_pressure"]
 
 
 def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set, p_set,
-                    lin, st):
+                    lin, st, fluid=None):
     """Pressure on the full nodes with Picard iterations on the fluidity.
 
     Parameters
@@ -49,6 +49,9 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
     lin : LinearSolver
     st : FillSettings
         ``picard_tol``, ``picard_max``.
+    fluid : callable, optional
+        ``(G, elements) -> (S, d ln S / d ln G)`` replacing the isothermal table ``tab`` (thermal
+        fills: the fluidity at the layer temperatures of those triangles).
 
     Returns
     -------
@@ -90,8 +93,13 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
         # across the front the true gradient is the P1 one times c (the front is nearer than a node)
         G = c_w * np.linalg.norm(element_gradient(p, t_w, g_w), axis=1)
         G = np.maximum(G, 1e-8 * max(G.max(initial=0.0), 1e-300))
-        w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_w, tab), 0.0))
-        S[ie] = S[ie] ** (1 - w) * fluidity(G, b_w, tab) ** w
+        if fluid is None:
+            w = 1.0 / (1.0 + np.maximum(fluidity_exponent(G, b_w, tab), 0.0))
+            S[ie] = S[ie] ** (1 - w) * fluidity(G, b_w, tab) ** w
+        else:
+            S_new, beta = fluid(G, ie)
+            w = 1.0 / (1.0 + np.maximum(beta, 0.0))
+            S[ie] = S[ie] ** (1 - w) * S_new ** w
         change = np.max(np.abs(p - p_old)) / max(np.max(np.abs(p)), 1e-300)
         p_old = p
         logger.debug("Picard %d: max |dp| / max |p| = %.2e", it, change)
@@ -103,6 +111,9 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
         result = (p, A, st.picard_max)
     # triangles not yet wet take the fluidity at the median gradient: a good start when they wet
     dry = ~wet_el
-    S[dry] = fluidity(np.full(dry.sum(), np.median(G)), b_el[dry], tab)
+    if fluid is None:
+        S[dry] = fluidity(np.full(dry.sum(), np.median(G)), b_el[dry], tab)
+    else:
+        S[dry] = fluid(np.full(dry.sum(), np.median(G)), np.flatnonzero(dry))[0]
     p, A, k = result
     return p, S, A, k

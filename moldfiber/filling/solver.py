@@ -19,6 +19,7 @@ from .kinematics import FillStep, step_kinematics
 from .hele_shaw import PatternAssembler, element_matrices, fluidity, stress_integrals
 from .linsolve import LinearSolver
 from .pressure import picard_pressure
+from .thermal_fill import ThermalProcess, ThermalState
 
 logger = logging.getLogger(__name__)
 
@@ -81,12 +82,15 @@ class FillResult:
     n_steps: int = 0
     solve_time_s: float = 0.0
     kinematics_time_s: float = 0.0
+    thermal_time_s: float = 0.0
     max_mass_error: float = 0.0
     max_pressure_Pa: float = 0.0
+    thermal: ThermalState | None = None  # thermal fills: final temperatures and the energy balance
 
 
 def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None, max_pressure=np.inf,
-         switchover=0.99, end_time=np.inf, settings=FillSettings(), callback=None, progress=False) -> FillResult:
+         switchover=0.99, end_time=np.inf, settings=FillSettings(), callback=None, progress=False,
+         thermal: ThermalProcess | None = None) -> FillResult:
     """Fill a cavity with a generalized-Newtonian melt (isothermal Hele-Shaw, control volumes).
 
     Parameters
@@ -113,6 +117,10 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
         Called with each :class:`FillStep`.
     progress : bool
         Show a tqdm progress bar (fraction filled).
+    thermal : ThermalProcess, optional
+        Non-isothermal fill (:mod:`.thermal_fill`): gap-wise temperatures, temperature-dependent
+        viscosity with frozen layers; every FillStep then carries ``temperature`` and ``frozen``.
+        Without it the fill is isothermal at the viscosity's temperature.
     """
     from threadpoolctl import threadpool_limits
 
@@ -121,11 +129,11 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     with threadpool_limits(limits=1, user_api="blas"):
         return _fill(cavity, viscosity, flow_rate=flow_rate, gate_pressure=gate_pressure, profile=profile,
                      max_pressure=max_pressure, switchover=switchover, end_time=end_time, settings=settings,
-                     callback=callback, progress=progress)
+                     callback=callback, progress=progress, thermal=thermal)
 
 
 def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure, switchover, end_time, settings,
-          callback, progress):
+          callback, progress, thermal):
     if sum(x is not None for x in (flow_rate, gate_pressure, profile)) != 1:
         raise ValueError("give exactly one of flow_rate, gate_pressure, profile")
     if profile is None and flow_rate is not None:
@@ -162,6 +170,11 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         f[gate] = 1.0
         fill_time[gate] = 0.0
         injected = float(V[gate].sum())
+    state = None if thermal is None else ThermalState(cavity, viscosity, thermal, settings.layers)
+    if state is not None:
+        newtonian = False   # the fluidity changes with the temperatures: always iterate
+        state.stored0_J = state.stored(f)
+    fluid = None if state is None else state.fluid
     V_total = V[active].sum()
     V_target = V_total / settings.steps
     t, k = 0.0, 0
@@ -179,7 +192,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
             free[gate] = False
         ts = time.perf_counter()
         p, S, A, n_it = picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free, full, gate, gw, Q_set,
-                               p_set, lin, settings)
+                               p_set, lin, settings, fluid=fluid)
         res.solve_time_s += time.perf_counter() - ts
         res.n_solves += n_it
         src = np.zeros(n)
@@ -210,13 +223,25 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         if not np.isfinite(dt) or total <= 0:
             logger.warning("no flow into the open nodes at t = %.4g s: stopping (short shot)", t)
             break
-        if callback is not None:
+        if callback is not None or state is not None:
             tk = time.perf_counter()
             step = step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, settings,
-                                   p_gate, total, n, ops)
+                                   p_gate, total, n, ops, layers=None if state is None else state.layers(zeta, p))
             res.kinematics_time_s += time.perf_counter() - tk   # the callbacks' own time is theirs
-            callback(step)
+            if callback is not None:
+                callback(step)
+        if state is not None:
+            tk = time.perf_counter()
+            gate_in = src.copy()
+            if mode_p:   # the nozzle supplies what the gate nodes pass on
+                gate_in[gate] = np.maximum((A @ p)[gate], 0.0)
+                gate_in *= total / max(gate_in.sum(), 1e-300)
+            state.advance(dt, f=f, A=A, p=p, gate_in=gate_in, wet=step.wet)
+            res.thermal_time_s += time.perf_counter() - tk
+        f_old = f
         f, theta = fr.advance(f, V, Q, dt, W, active)
+        if state is not None:
+            state.overflow(f_old, f, V)
         new = ~np.isnan(theta)
         fill_time[new] = t + theta[new] * dt
         injected += total * dt
@@ -233,6 +258,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         bar.update(vol / V.sum() * 100 - bar.n)
     bar.close()
     res.n_steps, res.fill, res.fill_time = k, f, fill_time
+    res.thermal = state
     res.filled_fraction = float(np.dot(f, V) / V.sum())
     res.short_shot = bool(np.any(f < 1.0))
     res.fill_time_s = t if not res.short_shot else float("nan")
