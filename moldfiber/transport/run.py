@@ -12,7 +12,9 @@ state, the probe profiles and the summary entry, including what was skipped:
   stopped, or A steady along its streamline);
 * flow-dependent branches not evaluated (Mz = 0.5: no elongation branch;
   Mz = 1: no shear branch);
-* nothing is computed on empty nodes.
+* nothing is computed on empty nodes;
+* thermal fills: node-layers below the no-flow temperature (``FillStep.frozen``) keep their A
+  (frozen skin); their velocity and velocity gradient are zero already.
 """
 
 import time
@@ -90,6 +92,7 @@ class OrientationRun:
         self.last = None
         self.fill_time = np.full(cavity.n_nodes, -1.0)
         self.symmetry_broken_at = None
+        self.frozen_node_layers = 0   # thermal fills: frozen node-layers at the last step
 
     # ------------------------------------------------------------------
     def _symmetric(self, s):
@@ -140,7 +143,14 @@ class OrientationRun:
         filled = s.filled
         mz = s.mz[:, layers][filled]
         self.mz_counts += [int(np.sum(mz <= 0.5)), int(np.sum(mz >= 1.0)), mz.size]
+        frozen = getattr(s, "frozen", None)
+        if frozen is not None:   # thermal fills: A is frozen in layers below the no-flow temperature
+            frozen = frozen[:, layers] & self.tr.filled[:, None]
+            kept = self.tr.A[frozen]
         self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure)
+        if frozen is not None:
+            self.tr.A[frozen] = kept
+            self.frozen_node_layers = int(frozen.sum()) * (2 if self.half else 1)
         self.steps += 1
         self.last = s
         self.time_s += time.perf_counter() - t0
@@ -175,7 +185,7 @@ class OrientationRun:
         return {
             "model": self._kw["model"], "closure": self._kw["closure"], "params": self._kw["params"],
             "inlet": self.inlet.tolist(), "coupling": self.tr.coupling, "tol": self.tr.tol,
-            "n_steps": self.steps, "time_s": self.time_s, "output_time_s": self.output_s,
+            "n_steps": self.steps, "time_s": self.time_s, "frozen_node_layers_last_step": self.frozen_node_layers, "output_time_s": self.output_s,
             "realizability_corrections": st["projections"],
             "skipped": {
                 "mirrored_layers": saved_layers,
