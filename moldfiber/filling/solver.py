@@ -19,6 +19,7 @@ from .kinematics import FillStep, step_kinematics
 from .hele_shaw import PatternAssembler, element_matrices, fluidity, stress_integrals
 from .linsolve import LinearSolver
 from .pressure import picard_pressure
+from .packing import PackingSettings, pack
 from .thermal_fill import ThermalProcess, ThermalState
 
 logger = logging.getLogger(__name__)
@@ -86,11 +87,13 @@ class FillResult:
     max_mass_error: float = 0.0
     max_pressure_Pa: float = 0.0
     thermal: ThermalState | None = None  # thermal fills: final temperatures and the energy balance
+    packing: dict | None = None  # packing history (:func:`.packing.pack`)
+    packing_time_s: float = 0.0
 
 
 def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None, max_pressure=np.inf,
          switchover=0.99, end_time=np.inf, settings=FillSettings(), callback=None, progress=False,
-         thermal: ThermalProcess | None = None) -> FillResult:
+         thermal: ThermalProcess | None = None, packing: PackingSettings | None = None) -> FillResult:
     """Fill a cavity with a generalized-Newtonian melt (isothermal Hele-Shaw, control volumes).
 
     Parameters
@@ -121,6 +124,9 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
         Non-isothermal fill (:mod:`.thermal_fill`): gap-wise temperatures, temperature-dependent
         viscosity with frozen layers; every FillStep then carries ``temperature`` and ``frozen``.
         Without it the fill is isothermal at the viscosity's temperature.
+    packing : PackingSettings, optional
+        Packing and holding after the fill (thermal fills only, :mod:`.packing`): the steps go on
+        to the callback with ``phase = "pack"``; ``FillResult.packing`` holds the history.
     """
     from threadpoolctl import threadpool_limits
 
@@ -129,11 +135,13 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     with threadpool_limits(limits=1, user_api="blas"):
         return _fill(cavity, viscosity, flow_rate=flow_rate, gate_pressure=gate_pressure, profile=profile,
                      max_pressure=max_pressure, switchover=switchover, end_time=end_time, settings=settings,
-                     callback=callback, progress=progress, thermal=thermal)
+                     callback=callback, progress=progress, thermal=thermal, packing=packing)
 
 
 def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure, switchover, end_time, settings,
-          callback, progress, thermal):
+          callback, progress, thermal, packing):
+    if packing is not None and thermal is None:
+        raise ValueError("packing needs a thermal fill (thermal=ThermalProcess(...)): the melt's pvT and cooling")
     if sum(x is not None for x in (flow_rate, gate_pressure, profile)) != 1:
         raise ValueError("give exactly one of flow_rate, gate_pressure, profile")
     if profile is None and flow_rate is not None:
@@ -257,6 +265,15 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         res.filled_m3.append(vol)
         bar.update(vol / V.sum() * 100 - bar.n)
     bar.close()
+    if packing is not None and not np.any(f < 1.0):
+        tk = time.perf_counter()
+        ctx = dict(state=state, asm=asm, lin=lin, n=n, gate=gate, gw=gw, t_el=t_el, grads=grads, area_el=area,
+                   b_node=b_node, zeta=zeta, tab=tab, settings=settings, ops=ops, picard_max=settings.picard_max,
+                   picard_tol=settings.picard_tol)
+        res.packing, _, S = pack(ctx, packing, t0=t, p0=p, S=S, callback=callback, step0=k)
+        res.packing_time_s = time.perf_counter() - tk
+    elif packing is not None:
+        logger.warning("short shot: no packing")
     res.n_steps, res.fill, res.fill_time = k, f, fill_time
     res.thermal = state
     res.filled_fraction = float(np.dot(f, V) / V.sum())

@@ -1,0 +1,186 @@
+"""Packing and holding after the fill: a compressible melt (Tait pvT) under a holding pressure.
+
+Once the cavity is full the gate is held at the holding pressure ``p_h(t)`` (a piecewise-linear
+profile from the end of fill). The melt keeps flowing in as the cavity melt is compressed and as it
+cools and contracts. Integrated over the gap and the control area ``a_i`` of each node, mass
+conservation with ``(1/rho) d rho = kappa dp - alpha dT`` (the ``q . grad rho`` terms neglected) is
+
+    C_i dp_i/dt + (K(S) p)_i = E_i,   C_i = a_i int kappa dz,   E_i = a_i int alpha dT/dt dz,
+
+over the molten layers (frozen layers neither flow nor take melt), with ``kappa``, ``alpha`` the
+compressibility and expansivity of the Tait model at the layer temperatures and the nodal pressure
+(lagged one step; the Tait model is evaluated at ``max(p, 0)``) and ``K(S)`` the Hele-Shaw matrix at the thermal fluidity. Backward Euler in time,
+Picard on the fluidity; the energy equation takes each step's flow (:mod:`.energy`) and the
+orientation transport the step's kinematics (``FillStep.phase = "pack"``). Packing stops at the end
+of the profile or when the gate freezes: the molten share of the gap at the gate nodes falls below
+``1 - gate_freeze_fraction``.
+
+The energy equation keeps the melt's volumetric heat capacity constant (the density change of
+packing is a few percent).
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..pvt import Tait
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["PackingSettings", "pack"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PackingSettings:
+    """Packing and holding (SI units).
+
+    Attributes
+    ----------
+    pressure_profile : tuple of (t, p)
+        Holding pressure at the gate, Pa, piecewise linear in the time since the end of fill, s;
+        packing ends at the last time (or earlier when the gate freezes).
+    pvt : Tait
+    steps : int
+        Time steps over the profile.
+    gate_freeze_fraction : float
+        Frozen share of the gap at the gate (thickness-weighted mean over the gate nodes) at which
+        the gate counts as frozen.
+    """
+
+    pressure_profile: tuple
+    pvt: Tait
+    steps: int = 50
+    gate_freeze_fraction: float = 0.95
+
+    def __post_init__(self):
+        prof = np.asarray(self.pressure_profile, dtype=float)
+        if prof.ndim != 2 or prof.shape[1] != 2 or prof.shape[0] < 1 or prof[0, 0] != 0.0 \
+                or np.any(np.diff(prof[:, 0]) <= 0) or np.any(prof[:, 1] < 0) or prof[-1, 0] <= 0:
+            raise ValueError("packing pressure_profile must be [[0, p0], [t1, p1], ...] with increasing times "
+                             f"(s), a last time > 0 and pressures >= 0 (Pa); got {self.pressure_profile!r}")
+        if int(self.steps) < 1:
+            raise ValueError(f"packing steps must be >= 1, got {self.steps}")
+        if not 0 < self.gate_freeze_fraction <= 1:
+            raise ValueError(f"packing gate_freeze_fraction must be in (0, 1], got {self.gate_freeze_fraction}")
+
+    def holding_pressure(self, t):
+        prof = np.asarray(self.pressure_profile, dtype=float)
+        return float(np.interp(t, prof[:, 0], prof[:, 1]))
+
+    @property
+    def duration(self):
+        return float(self.pressure_profile[-1][0])
+
+
+def _gap_coefficients(state, pvt: Tait, p, dTdt):
+    """``C`` (m^3/Pa) and ``E`` (m^3/s) per node over the molten layers."""
+    molten = ~state.frozen()
+    dz = state.b[:, None] * state.width[None, :]
+    pn = np.broadcast_to(np.maximum(p, 0.0)[:, None], state.T.shape)
+    kap = pvt.compressibility(state.T, pn)
+    alp = pvt.expansivity(state.T, pn)
+    C = state.area * np.sum(np.where(molten, kap * dz, 0.0), axis=1)
+    E = state.area * np.sum(np.where(molten, alp * dTdt * dz, 0.0), axis=1)
+    return C, E, molten
+
+
+def gate_frozen_fraction(state, gate, gw):
+    """Thickness-weighted frozen share of the gap at the gate nodes (weighted by the gate shares)."""
+    fr = state.frozen()[gate] @ state.width / 2.0
+    return float(np.dot(gw, fr))
+
+
+def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
+    """Run packing and holding from the end of fill (time ``t0``, pressure ``p0``, fluidity ``S``).
+
+    ``ctx`` holds the fill's mesh operators (see :func:`moldfiber.filling.solver._fill`). Returns the
+    history dict ``time_s, gate_pressure_Pa, gate_flow_m3s, cavity_mass_kg, gate_frozen_fraction,
+    gate_frozen_at_s, end_reason``.
+    """
+    from .kinematics import step_kinematics
+
+    state, asm, lin, n = ctx["state"], ctx["asm"], ctx["lin"], ctx["n"]
+    gate, gw = ctx["gate"], ctx["gw"]
+    pvt = settings.pvt
+    full = np.ones(n, dtype=bool)
+    f = np.ones(n)
+    free = full.copy()
+    free[gate] = False
+    p = p0.copy()
+    dt = settings.duration / int(settings.steps)
+    dTdt = np.zeros_like(state.T)
+    hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "cavity_mass_kg": [],
+            "gate_frozen_fraction": [], "gate_frozen_at_s": None, "end_reason": "end of the holding profile"}
+    t_rel, k = 0.0, 0
+    dz = state.b[:, None] * state.width[None, :]
+
+    def mass():   # the Tait model is evaluated at max(p, 0): no tension in the melt
+        return float(np.sum(state.area[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
+
+    hist["cavity_mass0_kg"] = mass()
+    while t_rel < settings.duration * (1 - 1e-12):
+        dt_k = min(dt, settings.duration - t_rel)
+        p_h = settings.holding_pressure(t_rel + dt_k)
+        C, E, molten = _gap_coefficients(state, pvt, p, dTdt)
+        rhs = C / dt_k * p + E
+        pd = np.zeros(n)
+        pd[gate] = p_h
+        lin.new_system()
+        p_prev = p
+        for it in range(ctx["picard_max"]):
+            Kmat = asm.matrix(S)   # the matrix of this solve (its residual gives the gate flow)
+            M = Kmat + _diag(C / dt_k)
+            r = (rhs - M @ pd)[free]
+            p_new = pd.copy()
+            p_new[free] = lin.solve(M[free][:, free], r)
+            G = np.linalg.norm(np.einsum("ei...,eia->e...a", p_new[ctx["t_el"].T], ctx["grads"]), axis=1)
+            G = np.maximum(G, 1e-8 * max(G.max(initial=0.0), 1e-300))
+            S_new, beta = state.fluid(G, np.arange(G.size))
+            w = 1.0 / (1.0 + np.maximum(beta, 0.0))
+            S = S ** (1 - w) * S_new ** w
+            change = np.max(np.abs(p_new - p)) / max(np.max(np.abs(p_new)), 1e-300)
+            p = p_new
+            if change < ctx["picard_tol"]:
+                break
+        res = Kmat @ p + C / dt_k * (p - p_prev) - E     # nozzle inflow at the gate nodes
+        gate_in = np.zeros(n)
+        gate_in[gate] = np.maximum(res[gate], 0.0)
+        Q = float(res[gate].sum())
+        t = t0 + t_rel
+        step = step_kinematics(step0 + k, t, dt_k, f, full, p, S, ctx["t_el"], ctx["grads"], ctx["area_el"],
+                               ctx["b_node"], ctx["zeta"], ctx["tab"], ctx["settings"], p_h, Q, n, ctx["ops"],
+                               layers=state.layers(ctx["zeta"], p))
+        step = _with_phase(step)
+        if callback is not None:
+            callback(step)
+        T_before = state.T.copy()
+        state.advance(dt_k, f=f, A=Kmat, p=p, gate_in=gate_in, wet=full)
+        dTdt = (state.T - T_before) / dt_k
+        t_rel += dt_k
+        k += 1
+        gf = gate_frozen_fraction(state, gate, gw)
+        hist["time_s"].append(t0 + t_rel)
+        hist["gate_pressure_Pa"].append(p_h)
+        hist["gate_flow_m3s"].append(Q)
+        hist["cavity_mass_kg"].append(mass())
+        hist["gate_frozen_fraction"].append(gf)
+        if gf >= settings.gate_freeze_fraction:
+            hist["gate_frozen_at_s"] = t0 + t_rel
+            hist["end_reason"] = f"gate frozen ({100 * gf:.0f} % of its gap below the no-flow temperature)"
+            logger.info("packing: gate frozen at t = %.4g s", t0 + t_rel)
+            break
+    hist["n_steps"] = k
+    return hist, p, S
+
+
+def _diag(v):
+    import scipy.sparse as sp
+
+    return sp.diags(v, format="csr")
+
+
+def _with_phase(step):
+    import dataclasses
+
+    return dataclasses.replace(step, phase="pack")
