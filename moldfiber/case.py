@@ -2,7 +2,10 @@
 
 A case (see ``cases/plate.toml``) has the tables ``[mesh]``, ``[material]``,
 ``[process]``, ``[numerics]``, ``[output]`` and, optionally,
-``[orientation]`` (without it no orientation is computed). Paths are
+``[orientation]`` (without it no orientation is computed), ``[thermal]``
+(without it the fill is isothermal at the melt temperature, bit for bit the
+fill of earlier versions) and ``[packing]`` (packing and holding after the
+fill; needs ``[thermal]``). Paths are
 relative to the case file. Any key not listed here is an error that names
 the key and the file.
 
@@ -17,7 +20,11 @@ per step, at the step start), ``max_pressure_Pa``, ``filled_fraction``,
 ``probes`` (per probe: node, time it filled, ``z_over_h`` and ``mz`` through
 the thickness then), ``weld_lines`` (weld and meld node counts, smallest
 meeting angle: :mod:`moldfiber.filling.weld`), ``orientation`` and
-``time_split_s``. VTK point fields: ``fill_fraction``, ``fill_time``
+``time_split_s``; thermal cases add ``thermal`` (the energy balance of the
+fill and packing, J, relative to the mold temperature; per probe the layer
+temperatures and the frozen share of the gap at the end) and ``packing``
+(time, holding pressure, gate flow, cavity mass and gate frozen share per
+packing step; when and why packing ended). VTK point fields: ``fill_fraction``, ``fill_time``
 (-1 before filling), ``pressure``, ``shear_rate_gap_avg``,
 ``flow_per_width``, ``velocity_mid``, ``mz_gap_mean``, ``velocity_layer_KK``
 and ``mz_layer_KK`` per layer, and in the final frame ``meeting_angle`` (deg,
@@ -127,6 +134,36 @@ class OutputConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class ThermalConfig:
+    """Non-isothermal fill: ``mold_temperature`` (K, required), ``htc`` (melt-mold heat-transfer
+    coefficient, W/(m^2 K); default inf: the melt touches the mold at its temperature),
+    ``viscous_heating``; the melt data (``density`` kg/m^3, ``heat_capacity`` J/(kg K),
+    ``conductivity`` W/(m K), ``no_flow_temperature`` K) come from the material preset's
+    ``[thermal]`` table unless given inline as ``material = {...}``. The melt temperature is
+    ``[process] melt_temperature``."""
+
+    mold_temperature: float | None = None
+    htc: float = float("inf")
+    viscous_heating: bool = True
+    material: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class PackingConfig:
+    """Packing and holding after the fill (needs ``[thermal]``): ``pressure_profile``
+    ``[[t_s, p_Pa], ...]`` at the gate, piecewise linear in the time since the end of fill, starting
+    at 0 s (packing ends at its last time or when the gate freezes); ``steps`` over the profile;
+    ``gate_freeze_fraction`` (frozen share of the gate's gap that ends packing); the pvT data from
+    the preset's ``[pvt]`` table (two-domain Tait, :mod:`moldfiber.pvt`) unless given inline as
+    ``pvt = {...}``. The velocity/pressure switchover is ``[process] switchover``."""
+
+    pressure_profile: list | None = None
+    steps: int = 50
+    gate_freeze_fraction: float = 0.95
+    pvt: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
 class Case:
     """A whole case; ``path`` is the TOML file it came from."""
 
@@ -137,6 +174,8 @@ class Case:
     numerics: NumericsConfig = NumericsConfig()
     output: OutputConfig = OutputConfig()
     orientation: OrientationConfig | None = None
+    thermal: ThermalConfig | None = None
+    packing: PackingConfig | None = None
 
 
 def _make(cls, table, where, path):
@@ -157,7 +196,8 @@ def load_case(path) -> Case:
         raise FileNotFoundError(f"case file {path} does not exist")
     data = read_toml(path, "case file")
     tables = {"mesh": MeshConfig, "material": MaterialConfig, "process": ProcessConfig,
-              "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig}
+              "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig,
+              "thermal": ThermalConfig, "packing": PackingConfig}
     for key in data:
         if key not in tables:
             raise ValueError(f"case file {path}: unknown table {key!r}; valid tables: {', '.join(tables)}")
@@ -171,7 +211,87 @@ def load_case(path) -> Case:
     if sum(x is not None for x in (pr.flow_rate, pr.gate_pressure, pr.flow_rate_profile)) != 1:
         raise ValueError(f"case file {path}: [process] needs exactly one of flow_rate, gate_pressure, "
                          "flow_rate_profile")
+    if "thermal" in parts:
+        if parts["thermal"].mold_temperature is None:
+            raise ValueError(f"case file {path}: [thermal] needs mold_temperature (K)")
+        if pr.melt_temperature is None:
+            raise ValueError(f"case file {path}: [thermal] needs [process] melt_temperature (K)")
+    if "packing" in parts:
+        if "thermal" not in parts:
+            raise ValueError(f"case file {path}: [packing] needs a [thermal] table (cooling and pvT of the melt)")
+        if parts["packing"].pressure_profile is None:
+            raise ValueError(f"case file {path}: [packing] needs pressure_profile = [[t_s, p_Pa], ...]")
     return Case(path=path, **parts)
+
+
+def _preset_table(case, table, inline, what):
+    """A table of the material preset (``[thermal]``, ``[pvt]``) unless given inline; (data, source)."""
+    if inline is not None:
+        return dict(inline), str(case.path)
+    if case.material.preset is None:
+        raise ValueError(f"case file {case.path}: {what} needs a [material] preset with a [{table}] table "
+                         f"or an inline {table} table")
+    preset = case.material.preset
+    data = load_material(str((case.path.parent / preset).resolve()) if preset.endswith(".toml") else preset)
+    if table not in data:
+        raise ValueError(f"material {data['_file']} has no [{table}] table, needed by {what} of {case.path}")
+    return dict(data[table]), data["_file"]
+
+
+def _thermal(case):
+    """(ThermalProcess, PackingSettings) of the case, None where its table is absent."""
+    from .filling.energy import ThermalMaterial
+    from .filling.packing import PackingSettings
+    from .filling.thermal_fill import ThermalProcess
+    from .pvt import make_tait
+
+    if case.thermal is None:
+        return None, None
+    th = case.thermal
+    data, src = _preset_table(case, "thermal", th.material, "[thermal]")
+    data.pop("source", None)
+    keys = ("density", "heat_capacity", "conductivity", "no_flow_temperature")
+    unknown, missing = sorted(set(data) - set(keys)), [k for k in keys if k not in data]
+    if unknown or missing:
+        raise ValueError(f"thermal data in {src}: unknown key(s) {unknown}, missing {missing}; "
+                         f"expected {', '.join(keys)}")
+    try:
+        mat = ThermalMaterial(**{k: float(data[k]) for k in keys})
+        proc = ThermalProcess(material=mat, melt_temperature=float(case.process.melt_temperature),
+                              mold_temperature=float(th.mold_temperature), htc=float(th.htc),
+                              viscous_heating=bool(th.viscous_heating))
+    except ValueError as exc:
+        raise ValueError(f"case file {case.path} / {src}: {exc}") from exc
+    pk = None
+    if case.packing is not None:
+        pdata, psrc = _preset_table(case, "pvt", case.packing.pvt, "[packing]")
+        try:
+            prof = tuple(tuple(map(float, r)) for r in case.packing.pressure_profile)
+            pk = PackingSettings(pressure_profile=prof, pvt=make_tait(pdata, psrc), steps=int(case.packing.steps),
+                                 gate_freeze_fraction=float(case.packing.gate_freeze_fraction))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"case file {case.path}: [packing]: {exc}") from exc
+    return proc, pk
+
+
+def _thermal_summary(res, probes):
+    """Energy balance and probe temperatures of a thermal run (JSON-ready)."""
+    st = res.thermal
+    out = {"energy_balance_fill": {k: float(v) for k, v in st.end_of_fill.items()}}
+    if res.packing is not None:
+        out["energy_balance_fill_and_packing"] = {k: float(v) for k, v in st.balance(res.fill).items()}
+    out["note"] = ("J relative to the mold temperature: stored_change = inflow + dissipation - wall; the residual "
+                   "is the scheme's conservation error (round-off in the fill; in packing the volumetric heat "
+                   "capacity is held constant while melt is packed in, so the packed melt's heat is not stored)")
+    out["mold_temperature_K"] = st.proc.mold_temperature
+    out["melt_temperature_K"] = st.proc.melt_temperature
+    out["no_flow_temperature_K"] = st.mat.no_flow_temperature
+    fz = st.frozen()
+    out["probes"] = {name: {"temperature_K": st.T[node].tolist(),
+                            "frozen_gap_fraction": float(fz[node] @ st.width / 2.0)}
+                     for name, node in probes.items()}
+    out["energy_equation_time_s"] = st.wall_s
+    return out
 
 
 def _viscosity(case):
@@ -282,13 +402,14 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     nm, pr = case.numerics, case.process
     settings = FillSettings(layers=nm.layers, steps=nm.steps, growth=nm.growth, linear_solver=nm.linear_solver,
                             picard_tol=nm.picard_tol, picard_max=nm.picard_max)
+    thermal, packing = _thermal(case)
     probes = probe_nodes(cavity, case.output.probes)
     writer = FrameWriter(out / "fill.pvd", cavity, case.output, probes)
     orient = _orientation_run(case, cavity, out) if case.orientation is not None else None
     steps = (writer, *((orient,) if orient else ()), *on_step)
     res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure, profile=pr.flow_rate_profile,
                max_pressure=pr.max_pressure, switchover=pr.switchover, end_time=pr.end_time, settings=settings,
-               callback=_chain(*steps), progress=progress)
+               callback=_chain(*steps), progress=progress, thermal=thermal, packing=packing)
     meeting, weld = weld_lines(cavity.mesh.p.T, cavity.mesh.t.T, res.fill_time)
     weld_fields = {"meeting_angle": np.nan_to_num(meeting, nan=-1.0), "weld_line": weld.astype(float)}
     writer.finish(res, **weld_fields)
@@ -308,11 +429,16 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
         "orientation": orientation,
         "wall_time_s": time.perf_counter() - wall0,
     }
+    if thermal is not None:
+        summary["thermal"] = _thermal_summary(res, probes)
+        summary["packing"] = res.packing if res.packing is not None else 'not computed: no [packing] table'
     summary["time_split_s"] = {
         "flow": res.solve_time_s, "kinematics": res.kinematics_time_s,
         "orientation": orientation["time_s"] if isinstance(orientation, dict) else 0.0,
         "orientation_output": orientation["output_time_s"] if isinstance(orientation, dict) else 0.0,
         "total": summary["wall_time_s"]}
+    if thermal is not None:
+        summary["time_split_s"]["thermal"] = res.thermal.wall_s   # energy steps (fill and packing)
     ts = summary["time_split_s"]
     ts["other"] = ts["total"] - sum(v for k, v in ts.items() if k != "total")   # meshing, fill frames, setup
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

@@ -9,7 +9,9 @@ conservation with ``(1/rho) d rho = kappa dp - alpha dT`` (the ``q . grad rho`` 
 
 over the molten layers (frozen layers neither flow nor take melt), with ``kappa``, ``alpha`` the
 compressibility and expansivity of the Tait model at the layer temperatures and the nodal pressure
-(lagged one step; the Tait model is evaluated at ``max(p, 0)``) and ``K(S)`` the Hele-Shaw matrix at the thermal fluidity. Backward Euler in time,
+(lagged one step; the Tait model is evaluated at ``max(p, 0)``), ``K(S)`` the Hele-Shaw matrix at the thermal fluidity. Nodes frozen through the gap keep their pressure;
+molten pockets cut off from the gate that would go into tension are held at 0 Pa (counted per step
+in ``zero_pressure_nodes``). Backward Euler in time,
 Picard on the fluidity; the energy equation takes each step's flow (:mod:`.energy`) and the
 orientation transport the step's kinematics (``FillStep.phase = "pack"``). Packing stops at the end
 of the profile or when the gate freezes: the molten share of the gap at the gate nodes falls below
@@ -111,7 +113,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     dt = settings.duration / int(settings.steps)
     dTdt = np.zeros_like(state.T)
     hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "cavity_mass_kg": [],
-            "gate_frozen_fraction": [], "gate_frozen_at_s": None, "end_reason": "end of the holding profile"}
+            "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None, "end_reason": "end of the holding profile"}
     t_rel, k = 0.0, 0
     dz = state.b[:, None] * state.width[None, :]
 
@@ -124,16 +126,13 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         p_h = settings.holding_pressure(t_rel + dt_k)
         C, E, molten = _gap_coefficients(state, pvt, p, dTdt)
         rhs = C / dt_k * p + E
-        pd = np.zeros(n)
-        pd[gate] = p_h
-        lin.new_system()
+        solid = C <= 0.0          # frozen through the gap: no flow, no packing; the pressure stays
         p_prev = p
+        zero = np.zeros(n, dtype=bool)
         for it in range(ctx["picard_max"]):
             Kmat = asm.matrix(S)   # the matrix of this solve (its residual gives the gate flow)
             M = Kmat + _diag(C / dt_k)
-            r = (rhs - M @ pd)[free]
-            p_new = pd.copy()
-            p_new[free] = lin.solve(M[free][:, free], r)
+            p_new = _solve_nonnegative(M, rhs, p_prev, gate, p_h, solid, zero, lin)
             G = np.linalg.norm(np.einsum("ei...,eia->e...a", p_new[ctx["t_el"].T], ctx["grads"]), axis=1)
             G = np.maximum(G, 1e-8 * max(G.max(initial=0.0), 1e-300))
             S_new, beta = state.fluid(G, np.arange(G.size))
@@ -143,6 +142,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
             p = p_new
             if change < ctx["picard_tol"]:
                 break
+        hist["zero_pressure_nodes"].append(int(zero.sum()))
         res = Kmat @ p + C / dt_k * (p - p_prev) - E     # nozzle inflow at the gate nodes
         gate_in = np.zeros(n)
         gate_in[gate] = np.maximum(res[gate], 0.0)
@@ -172,6 +172,29 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
             break
     hist["n_steps"] = k
     return hist, p, S
+
+
+def _solve_nonnegative(M, rhs, p_prev, gate, p_h, solid, zero, lin):
+    """``M p = rhs`` on the molten nodes with ``p = p_h`` at the gate, ``p = p_prev`` on nodes frozen
+    through the gap, and ``p >= 0``: a pocket that would go into tension (cut off from the gate, its melt
+    contracting) is held at 0 Pa instead (active set: ``zero``, updated in place; the melt there
+    shrinks away from the mold, which the model does not follow)."""
+    n = rhs.size
+    for _ in range(50):
+        fixed = solid | zero
+        fixed[gate] = True
+        pd = np.where(solid, p_prev, 0.0)
+        pd[gate] = p_h
+        free = ~fixed
+        lin.new_system()
+        p = pd.copy()
+        if free.any():
+            p[free] = lin.solve(M[free][:, free], (rhs - M @ pd)[free])
+        neg = free & (p < 0.0)
+        if not neg.any():
+            return p
+        zero |= neg
+    raise RuntimeError("packing: the non-negative pressure set did not settle in 50 passes")
 
 
 def _diag(v):

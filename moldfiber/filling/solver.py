@@ -265,6 +265,8 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         res.filled_m3.append(vol)
         bar.update(vol / V.sum() * 100 - bar.n)
     bar.close()
+    if state is not None:
+        state.end_of_fill = state.balance(f)   # the fill's energy balance, before any packing
     if packing is not None and not np.any(f < 1.0):
         tk = time.perf_counter()
         ctx = dict(state=state, asm=asm, lin=lin, n=n, gate=gate, gw=gw, t_el=t_el, grads=grads, area_el=area,

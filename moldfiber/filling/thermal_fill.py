@@ -10,6 +10,7 @@ energy bookkeeping: heat into the mold, viscous dissipation, enthalpy brought in
 heat stored in the melt, all relative to the mold temperature, J.
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,11 +86,13 @@ class ThermalState:
         a_melt = float(self.rh.rate_factor(process.melt_temperature))
         self.S_melt = 2.0 * self.b_el**3 * a_melt / 3.0   # Newtonian fluidity at eta0(T_melt), m^3/(Pa s)
         self.frozen_elements = 0
+        self.end_of_fill = None   # energy balance at the end of the fill (set by the fill loop)
         self.wall_J = 0.0
         self.dissipation_J = 0.0
         self.inflow_J = 0.0
         self.stored0_J = 0.0
-        self.time_s = 0.0
+        self.time_s = 0.0   # simulated time of the energy steps, s
+        self.wall_s = 0.0   # wall time of the energy steps, s
         self._last = None   # (heating, phi) of the current step's kinematics
 
     # ------------------------------------------------------------------ flow side
@@ -134,6 +137,14 @@ class ThermalState:
             G, S, gd, speed = self.profiles(gp, wet, p)
             n = G.size
             den = S * G
+            # the shear rates and the heating follow from the nodal gradient and temperatures; where the
+            # flow |q| recovered from the triangles is smaller than S G (next to triangles frozen through
+            # the gap, whose fluidity is floored while the node's core is still molten) they are scaled to
+            # the flow, so that du/dz = q dF/dz and the dissipation is q . (-grad p)
+            qn = np.linalg.norm(q, axis=1)
+            r = np.where(den > 0, np.minimum(qn / np.where(den > 0, den, 1.0), 1.0), 1.0)
+            gd = gd * r[:, None]
+            self._last = (self._last[0] * r[:, None], self._last[1])
             F = np.where(den[:, None] > 0, speed / np.where(den > 0, den, 1.0)[:, None], 0.0)   # 1/m
             u = np.zeros((n, self.K, 3))
             u[:, :, :2] = F[:, :, None] * q[:, None, :]
@@ -157,6 +168,7 @@ class ThermalState:
     def advance(self, dt, *, f, A, p, gate_in, wet):
         """One energy step over ``dt`` (s) with the step's flow: pressure matrix ``A``, pressure
         ``p`` (Pa), nozzle inflow ``gate_in`` (n,) m^3/s; ``f`` the fill fractions at the step start."""
+        w0 = time.perf_counter()
         n = f.size
         if self._last is None:
             self.profiles(np.zeros((n, 2)), wet, p)
@@ -178,6 +190,7 @@ class ThermalState:
         self.T_el = self._element_T()
         self.p_el = p[self.t_el].mean(axis=0)
         self._last = None
+        self.wall_s += time.perf_counter() - w0
 
     def overflow(self, f_old, f_new, V):
         """Move the heat of the melt the front advance passed on (:func:`.front.advance`).
