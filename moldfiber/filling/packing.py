@@ -186,7 +186,10 @@ def _solve_nonnegative(M, rhs, p_prev, gate, p_h, solid, zero, lin):
         pd = np.where(solid, p_prev, 0.0)
         pd[gate] = p_h
         free = ~fixed
-        lin.new_system()
+        key = np.packbits(fixed).tobytes()
+        if key != getattr(lin, "_packing_key", None):   # a new node set: new factors / hierarchy
+            lin.new_system()
+            lin._packing_key = key
         p = pd.copy()
         if free.any():
             p[free] = lin.solve(M[free][:, free], (rhs - M @ pd)[free])

@@ -111,9 +111,7 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
         result = (p, A, st.picard_max)
     # triangles not yet wet take the fluidity at the median gradient: a good start when they wet
     dry = ~wet_el
-    if fluid is None:
-        S[dry] = fluidity(np.full(dry.sum(), np.median(G)), b_el[dry], tab)
-    else:
-        S[dry] = fluid(np.full(dry.sum(), np.median(G)), np.flatnonzero(dry))[0]
+    # (thermal fills too: dry triangles hold melt at the inlet temperature, the table's)
+    S[dry] = fluidity(np.full(dry.sum(), np.median(G)), b_el[dry], tab)
     p, A, k = result
     return p, S, A, k

@@ -33,7 +33,8 @@ from ..rheology import Viscosity, cross_wlf_shear_rate, cross_wlf_zero_shear
 from .gapwise import layer_positions
 from .hele_shaw import stress_integrals
 
-__all__ = ["GapRheology", "make_gap_rheology", "element_fluidity", "layer_profiles", "rate_factor"]
+__all__ = ["GapRheology", "make_gap_rheology", "element_fluidity", "fluidity_from_factors", "upper_rate_factors",
+           "layer_profiles", "rate_factor", "assemble_layers"]
 
 _LAWS = {"newtonian": 0, "cross_wlf": 1}
 _G2 = 0.5 / np.sqrt(3.0)  # two-point Gauss offsets, relative to the cell width
@@ -139,27 +140,81 @@ def _upper_cells(zeta, edges, lo, hi):
         hi[k] = edges[k + 1]
 
 
+@jit
+def _h_log(x, code, lt0, dlt, lh, s_lo, s_hi):
+    """``h`` and its log slope at log stress ``x``."""
+    if code == 0:
+        return np.exp(x), 1.0
+    last = lh.size - 1
+    r = (x - lt0) / dlt
+    if r < 0.0:
+        return np.exp(lh[0] + s_lo * (x - lt0)), s_lo
+    if r >= last:
+        return np.exp(lh[last] + s_hi * (x - lt0 - last * dlt)), s_hi
+    i = int(r)
+    w = r - i
+    return np.exp(lh[i] * (1.0 - w) + lh[i + 1] * w), (lh[i + 1] - lh[i]) / dlt
+
+
 @pjit
-def _element_fluidity(G, b, T, p, zeta, edges, code, coef, T_nf, lt0, dlt, lh, sl, S, beta):
+def _upper_factors(T, p, code, coef, T_nf, out):
+    """``a`` of the symmetrised temperature on the upper layers: ``out`` (ne, K - K//2)."""
     ne, K = T.shape
-    lo = np.zeros(K)
-    hi = np.zeros(K)
-    _upper_cells(zeta, edges, lo, hi)
     for e in prange(ne):
+        for k in range(K // 2, K):
+            out[e, k - K // 2] = _a(0.5 * (T[e, k] + T[e, K - 1 - k]), p[e], code, coef, T_nf)
+
+
+@pjit
+def _fluidity_kernel(G, b, a_up, zq, wq, code, lt0, dlt, lh, sl, S, beta):
+    ne, Ku = a_up.shape
+    lzq = np.log(zq)
+    for e in prange(ne):
+        lg = np.log(b[e] * G[e])
         i0 = 0.0
         i1 = 0.0
-        for k in range(K // 2, K):
-            a = _a(0.5 * (T[e, k] + T[e, K - 1 - k]), p[e], code, coef, T_nf)
+        for j in range(Ku):
+            a = a_up[e, j]
             if a == 0.0:
                 continue
-            w = hi[k] - lo[k]
-            for sgn in (-1.0, 1.0):
-                zz = 0.5 * (lo[k] + hi[k]) + sgn * _G2 * w
-                h, s = _h(b[e] * zz * G[e], code, lt0, dlt, lh, sl[0], sl[1])
-                i0 += 0.5 * w * zz * a * h
-                i1 += 0.5 * w * zz * a * h * s
+            for g in range(2):
+                h, s = _h_log(lg + lzq[j, g], code, lt0, dlt, lh, sl[0], sl[1])
+                c = wq[j, g] * zq[j, g] * a * h
+                i0 += c
+                i1 += c * s
         S[e] = 2.0 * b[e] * b[e] * i0 / G[e]
         beta[e] = i1 / i0 - 1.0 if i0 > 0.0 else 0.0
+
+
+def gauss_upper(K):
+    """Two-point Gauss points and weights (zeta units) of the upper-half layer cells, (K - K//2, 2) each."""
+    edges = -np.cos(np.pi * np.arange(K + 1) / K)
+    lo = np.maximum(edges[K // 2:K], 0.0)
+    hi = edges[K // 2 + 1:]
+    mid, w = 0.5 * (lo + hi), hi - lo
+    zq = np.stack([mid - _G2 * w, mid + _G2 * w], axis=1)
+    return zq, np.stack([0.5 * w, 0.5 * w], axis=1)
+
+
+def upper_rate_factors(T, rh: GapRheology, p=None):
+    """``a(T, p)`` of the gap-symmetrised temperatures on the upper layers, (m, K - K//2), 1/(Pa s)."""
+    T = np.ascontiguousarray(T, dtype=float)
+    m, K = T.shape
+    p = np.zeros(m) if p is None else np.ascontiguousarray(p, dtype=float)
+    out = np.empty((m, K - K // 2))
+    _upper_factors(T, p, rh.code, rh.coef, rh.no_flow_temperature, out)
+    return out
+
+
+def fluidity_from_factors(G, b, a_up, rh: GapRheology, K_layers):
+    """Fluidity and ``d ln S / d ln G`` per triangle from precomputed upper-layer factors ``a_up``
+    (:func:`upper_rate_factors`; the temperatures are fixed over a step's Picard iterations)."""
+    ne, Ku = a_up.shape
+    zq, wq = gauss_upper(K_layers)
+    S, beta = np.empty(ne), np.empty(ne)
+    _fluidity_kernel(np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(b, dtype=float),
+                     np.ascontiguousarray(a_up), zq, wq, rh.code, rh.lt0, rh.dlt, rh.log_h, rh.slopes, S, beta)
+    return S, beta
 
 
 def element_fluidity(G, b, T, rh: GapRheology, p=None):
@@ -177,14 +232,39 @@ def element_fluidity(G, b, T, rh: GapRheology, p=None):
         Pressure, Pa (the WLF pressure dependence ``D3``; 0 if not given).
     """
     T = np.ascontiguousarray(T, dtype=float)
-    ne, K = T.shape
-    zeta, _ = layer_positions(K)
-    edges = -np.cos(np.pi * np.arange(K + 1) / K)
-    S, beta = np.empty(ne), np.empty(ne)
-    p = np.zeros(ne) if p is None else np.ascontiguousarray(p, dtype=float)
-    _element_fluidity(np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(b, dtype=float), T, p, zeta, edges,
-                      rh.code, rh.coef, rh.no_flow_temperature, rh.lt0, rh.dlt, rh.log_h, rh.slopes, S, beta)
+    a_up = upper_rate_factors(T, rh, p)
+    zq, wq = gauss_upper(T.shape[1])
+    S, beta = np.empty(T.shape[0]), np.empty(T.shape[0])
+    _fluidity_kernel(np.ascontiguousarray(G, dtype=float), np.ascontiguousarray(b, dtype=float), a_up, zq, wq,
+                     rh.code, rh.lt0, rh.dlt, rh.log_h, rh.slopes, S, beta)
     return S, beta
+
+
+@pjit
+def assemble_layers(F, q, dq, gds, gp, G, u, L):
+    """``u = q F``, ``L_ab = F dq_ab``, ``L_a3 = gds e_a`` (``e = grad p / G``), ``L_33 = -(L_11 + L_22)``.
+
+    ``F`` (n, K) 1/m; ``q`` (n, 2); ``dq`` (n, 2, 2); ``gds`` (n, K) signed shear rate, 1/s; ``gp`` (n, 2);
+    ``G`` (n,); out ``u`` (n, K, 3), ``L`` (n, K, 3, 3) (zeroed here).
+    """
+    n, K = F.shape
+    for i in prange(n):
+        e0 = gp[i, 0] / G[i] if G[i] > 0.0 else 0.0
+        e1 = gp[i, 1] / G[i] if G[i] > 0.0 else 0.0
+        for k in range(K):
+            f = F[i, k]
+            u[i, k, 0] = f * q[i, 0]
+            u[i, k, 1] = f * q[i, 1]
+            u[i, k, 2] = 0.0
+            for a in range(3):
+                for c in range(3):
+                    L[i, k, a, c] = 0.0
+            for a in range(2):
+                for c in range(2):
+                    L[i, k, a, c] = f * dq[i, a, c]
+            L[i, k, 0, 2] = gds[i, k] * e0
+            L[i, k, 1, 2] = gds[i, k] * e1
+            L[i, k, 2, 2] = -(L[i, k, 0, 0] + L[i, k, 1, 1])
 
 
 @pjit

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .energy import ThermalMaterial, energy_step, inflow_edges
-from .thermal import element_fluidity, layer_profiles, make_gap_rheology
+from .thermal import assemble_layers, fluidity_from_factors, layer_profiles, make_gap_rheology, upper_rate_factors
 
 __all__ = ["ThermalProcess", "ThermalState"]
 
@@ -81,8 +81,14 @@ class ThermalState:
         edges = -np.cos(np.pi * np.arange(self.K + 1) / self.K)
         self.upper_width = np.diff(np.maximum(edges, 0.0))[self.K // 2:]   # upper half cells, zeta units
         self.rhoc = self.mat.density * self.mat.heat_capacity
-        self.p_el = np.zeros(self.t_el.shape[1])
+        import scipy.sparse as sp
+
+        ne = self.t_el.shape[1]
+        self._avg = sp.csr_matrix((np.full(3 * ne, 1.0 / 3.0), (np.tile(np.arange(ne), 3), self.t_el.ravel())),
+                                  shape=(ne, n))   # nodal -> triangle mean
+        self.p_el = np.zeros(ne)
         self.T_el = self._element_T()
+        self._el_dirty = False
         a_melt = float(self.rh.rate_factor(process.melt_temperature))
         self.S_melt = 2.0 * self.b_el**3 * a_melt / 3.0   # Newtonian fluidity at eta0(T_melt), m^3/(Pa s)
         self.frozen_elements = 0
@@ -97,7 +103,10 @@ class ThermalState:
 
     # ------------------------------------------------------------------ flow side
     def _element_T(self):
-        return self.T[self.t_el].mean(axis=0)
+        T_el = self._avg @ self.T
+        # the rate factors of the triangles' layers, fixed over a step's Picard iterations
+        self.a_el = upper_rate_factors(T_el, self.rh, self.p_el)
+        return T_el
 
     def fluid(self, G, elements):
         """Fluidity and its exponent on ``elements`` at the current temperatures (for Picard).
@@ -106,7 +115,10 @@ class ThermalState:
         fluidity at the melt temperature so that the pressure system stays regular (its flow is
         then negligible: ``frozen_elements`` counts such triangles).
         """
-        S, beta = element_fluidity(G, self.b_el[elements], self.T_el[elements], self.rh, self.p_el[elements])
+        if self._el_dirty:
+            self.T_el = self._element_T()
+            self._el_dirty = False
+        S, beta = fluidity_from_factors(G, self.b_el[elements], self.a_el[elements], self.rh, self.K)
         floor = 1e-8 * self.S_melt[elements]
         low = S < floor
         self.frozen_elements = int(low.sum())
@@ -146,13 +158,10 @@ class ThermalState:
             gd = gd * r[:, None]
             self._last = (self._last[0] * r[:, None], self._last[1])
             F = np.where(den[:, None] > 0, speed / np.where(den > 0, den, 1.0)[:, None], 0.0)   # 1/m
-            u = np.zeros((n, self.K, 3))
-            u[:, :, :2] = F[:, :, None] * q[:, None, :]
-            L = np.zeros((n, self.K, 3, 3))
-            L[:, :, :2, :2] = F[:, :, None, None] * dq[:, None, :, :]
-            e = np.where(G[:, None] > 0, gp / np.where(G > 0, G, 1.0)[:, None], 0.0)
-            L[:, :, :2, 2] = (np.sign(zeta)[None, :] * gd)[:, :, None] * e[:, None, :]
-            L[:, :, 2, 2] = -(L[:, :, 0, 0] + L[:, :, 1, 1])
+            u = np.empty((n, self.K, 3))
+            L = np.empty((n, self.K, 3, 3))
+            assemble_layers(F, np.ascontiguousarray(q), np.ascontiguousarray(dq), gd * np.sign(zeta)[None, :],
+                            np.ascontiguousarray(gp), G, u, L)
             gam = np.where(wet, gd[:, self.K // 2:] @ self.upper_width, 0.0)   # (1/b) int_0^b gamma_dot dz
             extra = dict(temperature=self.T.copy(), frozen=self.frozen() & wet[:, None])
             return u, L, gam, extra
@@ -187,8 +196,8 @@ class ThermalState:
         self.dissipation_J += dt * float(np.sum(f[:, None] * self.area[:, None] * dz * heat))
         self.inflow_J += dt * self.rhoc * float(gate_in.sum()) * (self.proc.melt_temperature - T_ref)
         self.time_s += dt
-        self.T_el = self._element_T()
-        self.p_el = p[self.t_el].mean(axis=0)
+        self.p_el = self._avg @ p
+        self._el_dirty = True   # triangle temperatures and rate factors, recomputed when next needed
         self._last = None
         self.wall_s += time.perf_counter() - w0
 
@@ -213,7 +222,7 @@ class ThermalState:
         kept = np.maximum(f_new - m / V, 0.0)     # fill fraction the energy step's temperature belongs to
         i = np.flatnonzero(take)
         self.T[i] = (kept[i, None] * self.T[i] + (m[i] / V[i])[:, None] * T_d) / f_new[i, None]
-        self.T_el = self._element_T()
+        self._el_dirty = True
 
     def balance(self, f):
         """Energy balance so far, J: ``stored - stored0`` against ``inflow + dissipation - wall``."""

@@ -93,6 +93,7 @@ class OrientationRun:
         self.fill_time = np.full(cavity.n_nodes, -1.0)
         self.symmetry_broken_at = None
         self.frozen_node_layers = 0   # thermal fills: frozen node-layers at the last step
+        self.time_by_phase = {}       # s per FillStep phase ("fill", "pack")
 
     # ------------------------------------------------------------------
     def _symmetric(self, s):
@@ -154,6 +155,8 @@ class OrientationRun:
         self.steps += 1
         self.last = s
         self.time_s += time.perf_counter() - t0
+        phase = getattr(s, "phase", "fill")
+        self.time_by_phase[phase] = self.time_by_phase.get(phase, 0.0) + time.perf_counter() - t0
         frac = float(s.fill @ self.V) / self.V.sum()
         if self.writer is not None and self.frames and frac >= self.frames[0]:
             while self.frames and frac >= self.frames[0]:
@@ -185,7 +188,8 @@ class OrientationRun:
         return {
             "model": self._kw["model"], "closure": self._kw["closure"], "params": self._kw["params"],
             "inlet": self.inlet.tolist(), "coupling": self.tr.coupling, "tol": self.tr.tol,
-            "n_steps": self.steps, "time_s": self.time_s, "frozen_node_layers_last_step": self.frozen_node_layers, "output_time_s": self.output_s,
+            "n_steps": self.steps, "time_s": self.time_s, "output_time_s": self.output_s,
+            "time_by_phase_s": dict(self.time_by_phase), "frozen_node_layers_last_step": self.frozen_node_layers,
             "realizability_corrections": st["projections"],
             "skipped": {
                 "mirrored_layers": saved_layers,
