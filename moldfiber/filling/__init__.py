@@ -22,11 +22,24 @@ transport plugs in::
 
 Inflow for the transport: ``cav.gate_nodes``. Layer positions relative to
 the half gap: ``layer_positions(n_layers)``.
+
+Non-isothermal fills and packing are opt-in (:mod:`.thermal_fill`, :mod:`.packing`)::
+
+    proc = ThermalProcess(material=ThermalMaterial(density=1340.0, heat_capacity=1700.0, conductivity=0.27,
+                                                   no_flow_temperature=483.15),
+                          melt_temperature=533.15, mold_temperature=353.15)
+    pack = PackingSettings(pressure_profile=((0.0, 5e7), (4.0, 5e7)), pvt=make_tait(data["pvt"]))
+    res = fill(cav, visc, flow_rate=2.05e-5, thermal=proc, packing=pack, callback=on_step)
+    s.temperature, s.frozen    # (n_nodes, n_layers) K and bool, in every FillStep of a thermal fill
+    res.thermal.end_of_fill    # energy balance of the fill, J; res.packing: the packing history
 """
 
 from .gapwise import layer_kinematics, layer_positions
 from .hele_shaw import fluidity, stress_integrals
+from .energy import ThermalMaterial
+from .packing import PackingSettings
 from .solver import FillResult, FillSettings, FillStep, fill
+from .thermal_fill import ThermalProcess
 
 __all__ = ["fill", "FillSettings", "FillStep", "FillResult", "layer_positions", "layer_kinematics",
-           "fluidity", "stress_integrals"]
+           "fluidity", "stress_integrals", "ThermalMaterial", "ThermalProcess", "PackingSettings"]

@@ -9,16 +9,17 @@ conservation with ``(1/rho) d rho = kappa dp - alpha dT`` (the ``q . grad rho`` 
 
 over the molten layers (frozen layers neither flow nor take melt), with ``kappa``, ``alpha`` the
 compressibility and expansivity of the Tait model at the layer temperatures and the nodal pressure
-(lagged one step; the Tait model is evaluated at ``max(p, 0)``), ``K(S)`` the Hele-Shaw matrix at the thermal fluidity. Nodes frozen through the gap keep their pressure;
-molten pockets cut off from the gate that would go into tension are held at 0 Pa (counted per step
-in ``zero_pressure_nodes``). Backward Euler in time,
-Picard on the fluidity; the energy equation takes each step's flow (:mod:`.energy`) and the
-orientation transport the step's kinematics (``FillStep.phase = "pack"``). Packing stops at the end
-of the profile or when the gate freezes: the molten share of the gap at the gate nodes falls below
-``1 - gate_freeze_fraction``.
+(lagged one step; the Tait model is evaluated at ``max(p, 0)``), ``K(S)`` the Hele-Shaw matrix
+at the thermal fluidity. Nodes frozen through the gap keep their pressure; molten pockets cut off
+from the gate that would go into tension are held at 0 Pa (counted per step in
+``zero_pressure_nodes``). Backward Euler in time, Picard on the fluidity; the energy equation takes
+each step's flow (:mod:`.energy`) and the orientation transport the step's kinematics
+(``FillStep.phase = "pack"``). Packing stops at the end of the profile or when the gate freezes: the
+molten share of the gap at the gate nodes falls below ``1 - gate_freeze_fraction``.
 
 The energy equation keeps the melt's volumetric heat capacity constant (the density change of
-packing is a few percent).
+packing is a few percent), so the heat of the melt packed in is not stored: the energy balance of
+fill + packing has a residual of a few percent of the inflow, that of the fill alone is round-off.
 """
 
 import logging
@@ -113,7 +114,8 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     dt = settings.duration / int(settings.steps)
     dTdt = np.zeros_like(state.T)
     hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "cavity_mass_kg": [],
-            "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None, "end_reason": "end of the holding profile"}
+            "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None,
+            "end_reason": "end of the holding profile"}
     t_rel, k = 0.0, 0
     dz = state.b[:, None] * state.width[None, :]
 
