@@ -155,3 +155,31 @@ def test_bad_thermal_input_is_named():
         make_gap_rheology(make_viscosity({"law": "power_law", "m": 1e4, "n": 0.4}), 483.15)
     with pytest.raises(ValueError, match="D2 - A2"):
         make_gap_rheology(make_viscosity(load_material("pbt_gf30")["viscosity"], temperature=533.15), 250.0)
+
+
+def test_kernel_twins_agree_on_seeded_random_input(rng):
+    """``upper_rate_factors`` against the numpy ``rate_factor``; ``assemble_layers`` against numpy."""
+    from moldfiber.filling.thermal import assemble_layers, upper_rate_factors
+
+    visc = make_viscosity({**load_material("pbt_gf30")["viscosity"], "D3": 1e-7}, temperature=533.15)
+    rh = make_gap_rheology(visc, 483.15)
+    n, K = 300, 20
+    T = rng.uniform(470.0, 560.0, (n, K))
+    p = rng.uniform(0.0, 1e8, n)
+    a = upper_rate_factors(T, rh, p)
+    Ts = 0.5 * (T + T[:, ::-1])[:, K // 2:]
+    np.testing.assert_allclose(a, rate_factor(rh, Ts, p[:, None]), rtol=1e-12)
+    assert (a == 0).any() and (a > 0).any()
+    F, gds = rng.normal(size=(n, K)), rng.normal(size=(n, K))
+    q, gp, dq = rng.normal(size=(n, 2)), rng.normal(size=(n, 2)), rng.normal(size=(n, 2, 2))
+    G = np.linalg.norm(gp, axis=1)
+    u, L = np.empty((n, K, 3)), np.empty((n, K, 3, 3))
+    assemble_layers(F, q, dq, gds, gp, G, u, L)
+    u_ref = np.zeros((n, K, 3))
+    u_ref[..., :2] = F[..., None] * q[:, None, :]
+    L_ref = np.zeros((n, K, 3, 3))
+    L_ref[..., :2, :2] = F[..., None, None] * dq[:, None]
+    L_ref[..., :2, 2] = gds[..., None] * (gp / G[:, None])[:, None, :]
+    L_ref[..., 2, 2] = -(L_ref[..., 0, 0] + L_ref[..., 1, 1])
+    np.testing.assert_allclose(u, u_ref, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(L, L_ref, rtol=1e-14, atol=1e-14)

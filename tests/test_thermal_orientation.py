@@ -71,3 +71,31 @@ def test_thermal_skin_is_less_flow_aligned_than_the_isothermal_one(runs):
     for A in (A_iso, A_th):   # realizable, trace 1, symmetric
         np.testing.assert_allclose(np.trace(A, axis1=1, axis2=2), 1.0, atol=1e-9)
         assert np.linalg.eigvalsh(A).min() > -1e-8
+
+
+def test_thermal_plate_skin_differs_from_the_isothermal_plate_in_the_expected_direction(tmp_path):
+    """cases/plate_thermal.toml (fill, packing, orientation) at the regression mesh of
+    tests/plate_regression.py, against the isothermal plate's profiles there (the stored regression
+    reference, which tests/test_plate_regression.py holds equal to the isothermal run): at the three
+    positions the outermost layers are less flow-aligned (lower A11), the frozen skin."""
+    import dataclasses
+
+    from plate_regression import REFERENCE, ROOT, SIZE, read_reference
+
+    from moldfiber.case import load_case, run_case
+    from moldfiber.io.orientation_output import read_profile
+
+    case = load_case(ROOT / "cases" / "plate_thermal.toml")
+    case = dataclasses.replace(
+        case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params, "size": SIZE}),
+        output=dataclasses.replace(case.output, frames=0, orientation_frames=0))
+    s = run_case(case, tmp_path, progress=False)
+    iso = read_reference(REFERENCE)
+    assert s["packing"]["n_steps"] >= 1
+    for p in ("pos1", "pos2", "pos3"):
+        th = read_profile(tmp_path / f"profile_{p}.csv")
+        np.testing.assert_allclose(th["z_over_h"], iso[p]["z_over_h"], atol=1e-9)
+        outer = [0, -1]
+        print(p, "A11 thermal", th["a11"].round(3), "\n   isothermal", iso[p]["a11"].round(3))
+        assert np.all(th["a11"][outer] < iso[p]["a11"][outer] - 0.05), (p, th["a11"][outer], iso[p]["a11"][outer])
+        assert s["thermal"]["probes"][p]["frozen_gap_fraction"] > 0

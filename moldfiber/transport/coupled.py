@@ -329,7 +329,8 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
     times in one call keeps its last value (counted in ``ST_FROZEN``).
     ``stats[k]`` receives the counters ``ST_*``; ``stats[k, ST_SWEEPS]``
     is -1 if the sweeps did not converge below ``tol``. ``change`` (K, N)
-    receives each node-layer's largest update in the last sweep.
+    receives each node-layer's largest update in the last sweep. ``solve_row`` (K, N):
+    the node-layers solved (the others keep ``A``).
     """
     n_layers = A.shape[0]
     n = order.shape[0]
@@ -373,7 +374,7 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                     continue
                 dirty[i] = False
                 change[k, i] = 0.0
-                if not solve_row[i]:
+                if not solve_row[k, i]:
                     continue
                 d = mass[i] / dt + C[k, diag[i]]
                 h = W[k, diag[i]] / d

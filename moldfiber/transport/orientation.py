@@ -201,7 +201,7 @@ class OrientationTransport:
         self.stats.advection_substeps += n_sub
         self.stats.time_advection_s += time.perf_counter() - t0
 
-    def _coupled(self, dt, u, L, new, gate, order):
+    def _coupled(self, dt, u, L, new, gate, order, frozen=None):
         """One backward-Euler step of the coupled SUPG system (see :mod:`.coupled`)."""
         t0 = time.perf_counter()
         g, pat = self.geom, self.pattern
@@ -213,6 +213,10 @@ class OrientationTransport:
         u = np.ascontiguousarray(u[..., :2], dtype=float)
         L = np.ascontiguousarray(L, dtype=float)
         K = self.n_layers
+        # per layer: frozen node-layers (thermal fills) are not solved and keep A
+        solve_row = np.broadcast_to(solve_row, (K, solve_row.size)).copy()
+        if frozen is not None:
+            solve_row &= ~np.asarray(frozen, dtype=bool).T
         C = np.empty((K, pat.indices.size))
         W = np.empty_like(C)
         assemble_supg_cw(g.tri, g.grad, g.area, elem_active, pat.elem_pos, u, L, self.stiff_lumping, C, W)
@@ -238,7 +242,7 @@ class OrientationTransport:
         self.last_change = change.T
         cp.unpack_layer_major(A6, self.A)
         s = self.stats
-        s.node_layer_steps += int(solve_row.sum()) * K
+        s.node_layer_steps += int(solve_row.sum())
         s.updates += int(stats[:, cp.ST_UPDATES].sum())
         s.skipped_steady += int(stats[:, cp.ST_SKIPS].sum())
         s.newton_iterations += int(stats[:, cp.ST_NEWTON].sum())
@@ -266,13 +270,14 @@ class OrientationTransport:
                               "cases are counted in the stats (unconverged_steps), not warned about",
                               RuntimeWarning, stacklevel=3)
 
-    def step(self, dt, u, L, filled, gate=None, potential=None):
+    def step(self, dt, u, L, filled, gate=None, potential=None, frozen=None):
         """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
 
         ``filled`` (N,) bool is the filled region at the end of the step;
         ``gate`` the node indices held at the inlet orientation; ``potential``
         (N,) a field that decreases along the flow (the pressure), which
-        orders the implicit solver's sweeps (default: node order).
+        orders the implicit solver's sweeps (default: node order); ``frozen``
+        (N, K) bool node-layers that keep their A (implicit coupling: not solved).
         """
         filled = np.asarray(filled, dtype=bool)
         u = np.asarray(u)[..., :2]
@@ -282,7 +287,7 @@ class OrientationTransport:
         self.filled |= filled
         order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
         if self.coupling == "implicit":
-            self._coupled(dt, u, L, new, gate, order)
+            self._coupled(dt, u, L, new, gate, order, frozen)
             self.stats.steps += 1
             return
         elem_active = self.filled[self.geom.tri].all(axis=1)

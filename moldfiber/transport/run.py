@@ -148,8 +148,8 @@ class OrientationRun:
         if frozen is not None:   # thermal fills: A is frozen in layers below the no-flow temperature
             frozen = frozen[:, layers] & self.tr.filled[:, None]
             kept = self.tr.A[frozen]
-        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure)
-        if frozen is not None:
+        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure, frozen=frozen)
+        if frozen is not None:   # (exact already for the implicit coupling, which does not solve them)
             self.tr.A[frozen] = kept
             self.frozen_node_layers = int(frozen.sum()) * (2 if self.half else 1)
         self.steps += 1
