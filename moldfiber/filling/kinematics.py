@@ -39,6 +39,9 @@ class FillStep:
     shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
     gate_pressure: float  # Pa
     flow_rate: float  # m^3/s
+    temperature: np.ndarray | None = None  # (n, k) K, layer temperatures at the step start (thermal fills)
+    frozen: np.ndarray | None = None  # (n, k) bool, layers below the no-flow temperature (thermal fills)
+    phase: str = "fill"  # "fill" or "pack" (thermal fills: packing and holding after the fill)
     layers: object = field(default=None, repr=False)  # () -> (u, L, mz), called once on first access
 
     @cached_property
@@ -63,7 +66,7 @@ class FillStep:
 
 
 def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops,
-                    account=None):
+                    account=None, thermal_layers=None):
     """Assemble the :class:`FillStep` of one step from its pressure field.
 
     Recovers nodal ``grad p``, ``q = -S grad p`` and ``dq/dx`` by area-weighted
@@ -72,6 +75,8 @@ def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, ta
     when first asked for. ``ops`` are the node-triangle incidence and the
     sparse P1 gradient operator; ``account(seconds)`` receives the time of
     the deferred layer kinematics.
+    ``thermal_layers`` (thermal fills): ``(grad_p, q, dq, wet) -> (u, L, shear_rate_avg, extra)``
+    replaces the isothermal layer kinematics (computed at once); ``extra`` holds further FillStep fields.
     """
     T, Gop = ops
     ne = t_el.shape[1]
@@ -88,6 +93,12 @@ def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, ta
     dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
     G = np.linalg.norm(gp, axis=1)
     z = b_node[:, None] * zeta[None, :]
+    if thermal_layers is not None:
+        u, L, gam, extra = thermal_layers(gp, q, dq, wet)
+        mz = manas_zloczower(L, check=False)
+        return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                        q=q, dq=dq, z=z, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total,
+                        layers=lambda: (u, L, mz), **extra)
     layers = None
     if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
         def layers():

@@ -201,11 +201,12 @@ class OrientationTransport:
         self.stats.advection_substeps += n_sub
         self.stats.time_advection_s += time.perf_counter() - t0
 
-    def prepare(self, u, L, filled, gate=None, potential=None):
+    def prepare(self, u, L, filled, gate=None, potential=None, frozen=None):
         """The parts of a coupled step that depend only on its inputs, not on the state of A.
 
-        The SUPG matrices of every layer, the lumped mass, the rows to solve
-        and the sweep order; pass the result to :meth:`step` as ``prepared``.
+        The SUPG matrices of every layer, the lumped mass, the node-layers to
+        solve (not the frozen ones, ``frozen`` (N, K) bool, thermal fills) and
+        the sweep order; pass the result to :meth:`step` as ``prepared``.
         The pipelined orientation run (:mod:`.run`) builds them in the fill's
         thread while the previous step is still being solved. ``filled`` must
         contain every node filled so far (a fill's filled set only grows).
@@ -220,6 +221,10 @@ class OrientationTransport:
         u = np.ascontiguousarray(np.asarray(u)[..., :2], dtype=float)
         L = np.ascontiguousarray(L, dtype=float)
         K = self.n_layers
+        # per layer: frozen node-layers (thermal fills) are not solved and keep A
+        solve_row = np.broadcast_to(solve_row, (K, solve_row.size)).copy()
+        if frozen is not None:
+            solve_row &= ~np.asarray(frozen, dtype=bool).T
         C = np.empty((K, pat.indices.size))
         W = np.empty_like(C)
         assemble_supg_cw(g.tri, g.grad, g.area, elem_active, pat.elem_pos, u, L, self.stiff_lumping, C, W)
@@ -254,7 +259,7 @@ class OrientationTransport:
         self.last_change = change.T
         cp.unpack_layer_major(A6, self.A)
         s = self.stats
-        s.node_layer_steps += int(solve_row.sum()) * K
+        s.node_layer_steps += int(solve_row.sum())
         s.updates += int(stats[:, cp.ST_UPDATES].sum())
         s.skipped_steady += int(stats[:, cp.ST_SKIPS].sum())
         s.newton_iterations += int(stats[:, cp.ST_NEWTON].sum())
@@ -282,13 +287,14 @@ class OrientationTransport:
                               "cases are counted in the stats (unconverged_steps), not warned about",
                               RuntimeWarning, stacklevel=3)
 
-    def step(self, dt, u, L, filled, gate=None, potential=None, prepared=None):
+    def step(self, dt, u, L, filled, gate=None, potential=None, frozen=None, prepared=None):
         """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
 
         ``filled`` (N,) bool is the filled region at the end of the step;
         ``gate`` the node indices held at the inlet orientation; ``potential``
         (N,) a field that decreases along the flow (the pressure), which
-        orders the implicit solver's sweeps (default: node order).
+        orders the implicit solver's sweeps (default: node order); ``frozen``
+        (N, K) bool node-layers that keep their A (implicit coupling: not solved).
         ``prepared``: :meth:`prepare` of the same inputs, made beforehand (coupled solver).
         """
         filled = np.asarray(filled, dtype=bool)
@@ -298,7 +304,7 @@ class OrientationTransport:
             self._initialize_new(new, u, gate)
         self.filled |= filled
         if self.coupling == "implicit":
-            prep = self.prepare(u, L, filled, gate, potential) if prepared is None else prepared
+            prep = self.prepare(u, L, filled, gate, potential, frozen) if prepared is None else prepared
             if not np.array_equal(prep["filled"], self.filled):
                 raise ValueError("prepared step: its filled set is not the transport's (prepare() it "
                                  "after the previous step's filled nodes, with every node filled so far)")

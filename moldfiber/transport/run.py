@@ -12,7 +12,9 @@ state, the probe profiles and the summary entry, including what was skipped:
   stopped, or A steady along its streamline);
 * flow-dependent branches not evaluated (Mz = 0.5: no elongation branch;
   Mz = 1: no shear branch);
-* nothing is computed on empty nodes.
+* nothing is computed on empty nodes;
+* thermal fills: node-layers below the no-flow temperature (``FillStep.frozen``) keep their A
+  (frozen skin); their velocity and velocity gradient are zero already.
 
 The transport runs in a worker thread beside the fill loop (``pipeline``):
 step k is transported while the fill solves the pressure of step k+1. The
@@ -120,6 +122,9 @@ class OrientationRun:
         self.last = None
         self.fill_time = np.full(cavity.n_nodes, -1.0)
         self.symmetry_broken_at = None
+        self._filled_before = np.zeros(cavity.n_nodes, dtype=bool)
+        self.frozen_node_layers = 0   # thermal fills: frozen node-layers at the last step
+        self.time_by_phase = {}       # s per FillStep phase ("fill", "pack")
 
     # ------------------------------------------------------------------
     def _symmetric(self, s):
@@ -172,18 +177,22 @@ class OrientationRun:
             self._full_layers()
         layers = slice(self.K // 2, self.K) if self.half else slice(None)   # views, not copies
         u, L = s.u[:, layers], s.L[:, layers]
+        frozen = getattr(s, "frozen", None)
+        if frozen is not None:   # thermal fills: frozen layers of the nodes filled before this step
+            frozen = frozen[:, layers] & self._filled_before[:, None]
+        self._filled_before = s.filled   # = the transport's filled set after this step (a fill only grows)
         # the SUPG matrices of the step need only its inputs: built here, beside the worker
-        prep = (self.tr.prepare(u, L, s.filled, gate=self.gate, potential=s.pressure)
+        prep = (self.tr.prepare(u, L, s.filled, gate=self.gate, potential=s.pressure, frozen=frozen)
                 if self.tr.coupling == "implicit" else None)
         self.prep_s += time.perf_counter() - t0   # (the worker adds to time_s: no shared counter)
         self.wait()
         if self.pipeline and _threadsafe_numba():
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="moldfiber-orientation")
-            self._pending = self._pool.submit(self._advance, s, u, L, prep, True)
+            self._pending = self._pool.submit(self._advance, s, u, L, frozen, prep, True)
             self.pipelined_steps += 1
         else:
-            self._advance(s, u, L, prep)
+            self._advance(s, u, L, frozen, prep)
 
     def wait(self):
         """Join the step running in the worker thread (re-raising its error) and count the wait."""
@@ -204,25 +213,32 @@ class OrientationRun:
                 self._pool.shutdown()
                 self._pool = None
 
-    def _advance(self, s, u, L, prep, pipelined=False):
+    def _advance(self, s, u, L, frozen, prep, pipelined=False):
         t_busy = time.perf_counter()
         try:
-            self._step(s, u, L, prep)
+            self._step(s, u, L, frozen, prep)
         finally:
             if pipelined:
                 self.busy_s += time.perf_counter() - t_busy
 
-    def _step(self, s, u, L, prep):
+    def _step(self, s, u, L, frozen, prep):
         t0 = time.perf_counter()
         self.fill_time[s.filled & (self.fill_time < 0)] = s.time
         layers = slice(self.K // 2, self.K) if self.half else slice(None)
         filled = s.filled
         mz = s.mz[:, layers][filled]
         self.mz_counts += [int(np.sum(mz <= 0.5)), int(np.sum(mz >= 1.0)), mz.size]
-        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure, prepared=prep)
+        if frozen is not None:   # thermal fills: A is frozen in layers below the no-flow temperature
+            kept = self.tr.A[frozen]
+        self.tr.step(s.dt, u, L, filled, gate=self.gate, potential=s.pressure, frozen=frozen, prepared=prep)
+        if frozen is not None:   # (exact already for the implicit coupling, which does not solve them)
+            self.tr.A[frozen] = kept
+            self.frozen_node_layers = int(frozen.sum()) * (2 if self.half else 1)
         self.steps += 1
         self.last = s
         self.time_s += time.perf_counter() - t0
+        phase = getattr(s, "phase", "fill")
+        self.time_by_phase[phase] = self.time_by_phase.get(phase, 0.0) + time.perf_counter() - t0
         frac = float(s.fill @ self.V) / self.V.sum()
         if self.writer is not None and self.frames and frac >= self.frames[0]:
             while self.frames and frac >= self.frames[0]:
@@ -262,6 +278,7 @@ class OrientationRun:
             "n_steps": self.steps, "time_s": self.time_s + self.prep_s, "output_time_s": self.output_s,
             "pipelined_steps": self.pipelined_steps, "wait_s": self.wait_s,
             "overlap_s": max(self.busy_s - self.wait_s, 0.0),
+            "time_by_phase_s": dict(self.time_by_phase), "frozen_node_layers_last_step": self.frozen_node_layers,
             "realizability_corrections": st["projections"],
             "skipped": {
                 "mirrored_layers": saved_layers,
