@@ -361,7 +361,7 @@ def _weld_summary(meeting, weld):
                     "meld line above; VTK fields meeting_angle (-1: no meeting) and weld_line"}
 
 
-def _finish_orientation(run, out, probes, cavity, weld_fields):
+def _finish_orientation(run, out, probes, cavity, weld_fields, stage="end of fill"):
     from .io.orientation_output import write_profiles
 
     t0 = time.perf_counter()
@@ -371,11 +371,11 @@ def _finish_orientation(run, out, probes, cavity, weld_fields):
     t_last = run.last.time + run.last.dt if run.last is not None else 0.0
     writer.series.frames.append((t_last, final.name))   # the final state closes the series
     writer.series.write()
-    paths = write_profiles(out, probes, zeta, A, points=cavity.mesh.p.T, frame="end of fill", time=t_last)
+    paths = write_profiles(out, probes, zeta, A, points=cavity.mesh.p.T, frame=stage, time=t_last)
     from .io.orientation_plots import plot_orientation_map
 
     omap = plot_orientation_map(out / "orientation_map.png", cavity.mesh.p.T, cavity.mesh.t.T, A, zeta,
-                                title=f"{run.summary_model()} at the end of fill",
+                                title=f"{run.summary_model()} at the {stage}",
                                 weld=weld_fields["weld_line"] > 0)
     run.output_s += time.perf_counter() - t0
     summ = run.summary()
@@ -413,7 +413,8 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     meeting, weld = weld_lines(cavity.mesh.p.T, cavity.mesh.t.T, res.fill_time)
     weld_fields = {"meeting_angle": np.nan_to_num(meeting, nan=-1.0), "weld_line": weld.astype(float)}
     writer.finish(res, **weld_fields)
-    orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields) if orient else
+    stage = "end of packing" if res.packing is not None else "end of fill"
+    orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields, stage) if orient else
                    "not computed: the case has no [orientation] table")
     summary = {
         "case": str(case.path), "mesh": str(case.mesh.file), "viscosity_law": visc.law,
@@ -432,6 +433,9 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     if thermal is not None:
         summary["thermal"] = _thermal_summary(res, probes)
         summary["packing"] = res.packing if res.packing is not None else 'not computed: no [packing] table'
+        from .io.thermal_plots import plot_thermal
+
+        summary["thermal"]["plot_png"] = str(plot_thermal(out / "thermal.png", summary))
     summary["time_split_s"] = {
         "flow": res.solve_time_s, "kinematics": res.kinematics_time_s,
         "orientation": orientation["time_s"] if isinstance(orientation, dict) else 0.0,

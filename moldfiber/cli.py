@@ -63,6 +63,14 @@ def _digest(s, out) -> str:
     if w["weld_nodes"] or w["meld_nodes"]:
         lines.append(f"weld lines at {w['weld_nodes']} nodes, meld lines at {w['meld_nodes']} "
                      f"(smallest meeting angle {w['min_meeting_angle_deg']:.0f} deg)")
+    if "thermal" in s:
+        eb = s["thermal"]["energy_balance_fill"]
+        lines.append(f"thermal fill: heat to the mold {eb['wall_J']:.4g} J, viscous dissipation "
+                     f"{eb['dissipation_J']:.4g} J, energy balance residual {eb['relative_residual']:.1e}")
+        pk = s["packing"]
+        if isinstance(pk, dict):
+            lines.append(f"packing: {pk['n_steps']} steps, {pk['end_reason']}; cavity mass "
+                         f"{pk['cavity_mass0_kg'] * 1e3:.3g} -> {pk['cavity_mass_kg'][-1] * 1e3:.3g} g")
     t = s["time_split_s"]
     lines.append(f"wall time {t['total']:.1f} s: flow {t['flow']:.1f}, kinematics {t['kinematics']:.1f}, "
                  f"orientation {t['orientation']:.1f}, orientation output {t['orientation_output']:.1f}, "

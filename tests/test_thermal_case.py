@@ -59,6 +59,7 @@ def test_thermal_case_runs_and_reports_the_energy_balance_and_packing(tmp_path):
     assert pk["cavity_mass_kg"][-1] > pk["cavity_mass0_kg"]
     assert s["orientation"]["frozen_node_layers_last_step"] > 0
     assert "thermal" in s["time_split_s"]
+    assert (tmp_path / "out" / "thermal.png").stat().st_size > 10_000
 
 
 def test_isothermal_case_has_no_thermal_entry(tmp_path):

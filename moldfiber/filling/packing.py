@@ -123,6 +123,9 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         return float(np.sum(state.area[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
 
     hist["cavity_mass0_kg"] = mass()
+    from tqdm import tqdm
+
+    bar = tqdm(total=int(settings.steps), disable=not ctx.get("progress", False), desc="packing", unit="step")
     while t_rel < settings.duration * (1 - 1e-12):
         dt_k = min(dt, settings.duration - t_rel)
         p_h = settings.holding_pressure(t_rel + dt_k)
@@ -162,6 +165,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         t_rel += dt_k
         k += 1
         gf = gate_frozen_fraction(state, gate, gw)
+        bar.update(1)
         hist["time_s"].append(t0 + t_rel)
         hist["gate_pressure_Pa"].append(p_h)
         hist["gate_flow_m3s"].append(Q)
@@ -172,6 +176,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
             hist["end_reason"] = f"gate frozen ({100 * gf:.0f} % of its gap below the no-flow temperature)"
             logger.info("packing: gate frozen at t = %.4g s", t0 + t_rel)
             break
+    bar.close()
     hist["n_steps"] = k
     return hist, p, S
 

@@ -271,7 +271,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         tk = time.perf_counter()
         ctx = dict(state=state, asm=asm, lin=lin, n=n, gate=gate, gw=gw, t_el=t_el, grads=grads, area_el=area,
                    b_node=b_node, zeta=zeta, tab=tab, settings=settings, ops=ops, picard_max=settings.picard_max,
-                   picard_tol=settings.picard_tol)
+                   picard_tol=settings.picard_tol, progress=progress)
         res.packing, _, S = pack(ctx, packing, t0=t, p0=p, S=S, callback=callback, step0=k)
         res.packing_time_s = time.perf_counter() - tk
     elif packing is not None:
