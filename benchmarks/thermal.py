@@ -61,8 +61,8 @@ def main(argv=None):
         o = s["orientation"]
         print(f"{'':10s} orientation by phase {json.dumps({k: round(v, 1) for k, v in o['time_by_phase_s'].items()})}")
     pk = th["packing"]
-    print(f"thermal packing: {pk['n_steps']} steps, {pk['end_reason']}, cavity mass "
-          f"{pk['cavity_mass0_kg'] * 1e3:.2f} -> {pk['cavity_mass_kg'][-1] * 1e3:.2f} g")
+    print(f"thermal packing: {pk['n_steps']} steps, {pk['end_reason']}, mass {pk['mass0_kg'] * 1e3:.2f} -> "
+          f"{pk['mass_kg'][-1] * 1e3:.2f} g, volumetric shrinkage {100 * pk['volumetric_shrinkage']:.1f} %")
     eb = th["thermal"]["energy_balance_fill"]
     print(f"thermal fill energy balance: inflow {eb['inflow_J']:.1f} J, dissipation {eb['dissipation_J']:.1f} J, "
           f"wall {eb['wall_J']:.1f} J, stored {eb['stored_change_J']:.1f} J, residual {eb['relative_residual']:.1e}")

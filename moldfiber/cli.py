@@ -69,8 +69,9 @@ def _digest(s, out) -> str:
                      f"{eb['dissipation_J']:.4g} J, energy balance residual {eb['relative_residual']:.1e}")
         pk = s["packing"]
         if isinstance(pk, dict):
-            lines.append(f"packing: {pk['n_steps']} steps, {pk['end_reason']}; cavity mass "
-                         f"{pk['cavity_mass0_kg'] * 1e3:.3g} -> {pk['cavity_mass_kg'][-1] * 1e3:.3g} g")
+            lines.append(f"packing: {pk['n_steps']} steps, {pk['end_reason']}; mass {pk['mass0_kg'] * 1e3:.3g} "
+                         f"-> {pk['mass_kg'][-1] * 1e3:.3g} g, volumetric shrinkage "
+                         f"{100 * pk['volumetric_shrinkage']:.1f} %")
     t = s["time_split_s"]
     lines.append(f"wall time {t['total']:.1f} s: flow {t['flow']:.1f}, kinematics {t['kinematics']:.1f}, "
                  f"orientation {t['orientation']:.1f}, orientation output {t['orientation_output']:.1f}, "

@@ -56,7 +56,7 @@ def test_thermal_case_runs_and_reports_the_energy_balance_and_packing(tmp_path):
     assert all(353.15 <= T < 540.0 for T in mid["temperature_K"])
     pk = on_disk["packing"]
     assert pk["n_steps"] >= 1 and len(pk["gate_flow_m3s"]) == pk["n_steps"]
-    assert pk["cavity_mass_kg"][-1] > pk["cavity_mass0_kg"]
+    assert pk["mass_kg"][-1] > pk["mass0_kg"] and 0 < pk["volumetric_shrinkage"] < 0.2
     assert s["orientation"]["frozen_node_layers_last_step"] > 0
     assert "thermal" in s["time_split_s"]
     assert (tmp_path / "out" / "thermal.png").stat().st_size > 10_000

@@ -172,10 +172,11 @@ def test_packing_pressure_diffuses_like_the_series_solution(strip):
         errs.append(err)
         # packed mass = mass through the gate (the linearised pvT: to 0.1 %)
         h = res.packing
-        dm = h["cavity_mass_kg"][-1] - h["cavity_mass0_kg"]
+        dm = h["full_cavity_mass_kg"][-1] - h["mass0_kg"]   # isothermal: what the compressed cavity holds
         m_in = np.sum(np.array(h["gate_flow_m3s"]) * np.diff(np.r_[res.fill_time_s, h["time_s"]])) \
             * float(tait.density(533.15, p_h))
         assert dm == pytest.approx(m_in, rel=2e-3)
+        assert h["mass_kg"][-1] - h["mass0_kg"] == pytest.approx(m_in, rel=1e-12)
     print("packing pressure errors (100, 200 steps):", errs)
     # measured 1.0 % / 0.8 %: backward Euler's time error halves, the rest is the 1 mm P1 mesh (lumped C)
     assert errs[1] < 0.01 and errs[1] < errs[0], errs
@@ -193,7 +194,9 @@ def test_cooling_melt_is_packed_in_until_the_gate_freezes(strip, pbt):
     # melt comes in while the gate is open (a little flows back as the holding pressure falls), and the
     # freezing gate stops it
     assert np.all(q[:3] > 0) and abs(q[-1]) < 0.05 * q[0], q
-    assert h["cavity_mass_kg"][-1] > 1.03 * h["cavity_mass0_kg"]   # the cooling melt's contraction is fed
+    # the cooling melt's contraction is fed, not all of it (the frozen parts shrink)
+    assert h["mass_kg"][-1] > 1.02 * h["mass0_kg"] and h["full_cavity_mass_kg"][-1] > h["mass_kg"][-1]
+    assert 0 < h["volumetric_shrinkage"] < 0.1
     assert [p for p, _ in phases].count("pack") == h["n_steps"] and phases[-1] == ("pack", True)
     assert np.all(np.isfinite(res.thermal.T)) and res.thermal.T.min() >= 353.15 - 1e-9
 

@@ -98,8 +98,12 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     """Run packing and holding from the end of fill (time ``t0``, pressure ``p0``, fluidity ``S``).
 
     ``ctx`` holds the fill's mesh operators (see :func:`moldfiber.filling.solver._fill`). Returns the
-    history dict ``time_s, gate_pressure_Pa, gate_flow_m3s, cavity_mass_kg, gate_frozen_fraction,
-    gate_frozen_at_s, end_reason``.
+    history dict: per step ``time_s``, ``gate_pressure_Pa``, ``gate_flow_m3s``, ``mass_kg`` (the melt in
+    the cavity: its mass at the end of fill ``mass0_kg`` plus what came in through the gate, at the
+    Tait density of the melt temperature and the holding pressure), ``full_cavity_mass_kg`` (what the
+    cavity would hold at its current temperatures and pressures), ``gate_frozen_fraction``,
+    ``zero_pressure_nodes``; and ``volumetric_shrinkage`` (``1 - mass / full_cavity_mass`` at the end:
+    the contraction packing did not make up for), ``gate_frozen_at_s``, ``end_reason``, ``n_steps``.
     """
     from .kinematics import step_kinematics
 
@@ -113,7 +117,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     p = p0.copy()
     dt = settings.duration / int(settings.steps)
     dTdt = np.zeros_like(state.T)
-    hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "cavity_mass_kg": [],
+    hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "mass_kg": [], "full_cavity_mass_kg": [],
             "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None,
             "end_reason": "end of the holding profile"}
     t_rel, k = 0.0, 0
@@ -122,7 +126,8 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     def mass():   # the Tait model is evaluated at max(p, 0): no tension in the melt
         return float(np.sum(state.area[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
 
-    hist["cavity_mass0_kg"] = mass()
+    hist["mass0_kg"] = mass()
+    m_in = hist["mass0_kg"]
     from tqdm import tqdm
 
     bar = tqdm(total=int(settings.steps), disable=not ctx.get("progress", False), desc="packing", unit="step")
@@ -169,7 +174,9 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         hist["time_s"].append(t0 + t_rel)
         hist["gate_pressure_Pa"].append(p_h)
         hist["gate_flow_m3s"].append(Q)
-        hist["cavity_mass_kg"].append(mass())
+        m_in += Q * dt_k * float(pvt.density(state.proc.melt_temperature, max(p_h, 0.0)))
+        hist["mass_kg"].append(m_in)
+        hist["full_cavity_mass_kg"].append(mass())
         hist["gate_frozen_fraction"].append(gf)
         if gf >= settings.gate_freeze_fraction:
             hist["gate_frozen_at_s"] = t0 + t_rel
@@ -178,6 +185,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
             break
     bar.close()
     hist["n_steps"] = k
+    hist["volumetric_shrinkage"] = 1.0 - hist["mass_kg"][-1] / hist["full_cavity_mass_kg"][-1] if k else 0.0
     return hist, p, S
 
 

@@ -32,8 +32,9 @@ def plot_thermal(path, summary):
         a1 = fig.add_subplot(1, 2, 2)
         a1.plot(t, np.asarray(pk["gate_pressure_Pa"]) / 1e6, "k-", label="holding pressure, MPa")
         a1.plot(t, np.asarray(pk["gate_flow_m3s"]) * 1e6 * 10, "r.-", label="gate flow, 0.1 cm³/s")
-        m = np.asarray(pk["cavity_mass_kg"])
-        a1.plot(t, (m / pk["cavity_mass0_kg"] - 1) * 100, "g.-", label="packed mass, % of the fill")
+        m, full = np.asarray(pk["mass_kg"]), np.asarray(pk["full_cavity_mass_kg"])
+        a1.plot(t, (m / pk["mass0_kg"] - 1) * 100, "g.-", label="packed-in mass, % of the fill")
+        a1.plot(t, (1 - m / full) * 100, "m.-", label="volumetric shrinkage, %")
         if pk.get("gate_frozen_at_s") is not None:
             a1.axvline(pk["gate_frozen_at_s"], color="b", ls=":", lw=0.8, label="gate frozen")
         a1.set_xlabel("time, s")
