@@ -127,7 +127,7 @@ def _strip_tait(b3m):
                 b7=0.0, b8=0.0, b9=0.0)
 
 
-def test_packing_pressure_diffuses_like_the_series_solution(strip):
+def test_packing_pressure_diffuses_like_the_series_solution():
     """Newtonian, isothermal (mold at the melt temperature), constant compressibility kappa: with
     ``u = p - p_h``, ``u_t = D u_xx``, ``D = H^2 / (12 mu kappa)``, ``u(0) = 0``, ``u_x(L) = 0``, from the
     pressure of the last fill step."""
@@ -136,6 +136,7 @@ def test_packing_pressure_diffuses_like_the_series_solution(strip):
     mat = ThermalMaterial(density=1340.0, heat_capacity=1700.0, conductivity=0.27, no_flow_temperature=300.0)
     proc = ThermalProcess(material=mat, melt_temperature=533.15, mold_temperature=533.15, viscous_heating=False)
     tait = _strip_tait(1e10)
+    strip = load_mesh("meshes/strip.py", params=dict(size=2e-3, L=L, W=W))   # 2 mm: seconds per run
     p_h = 1.5 * 12 * mu * Q * L / (W * H**3)   # 1.5 x the end-of-fill gate pressure
     kap = float(tait.compressibility(533.15, p_h))
     D = H**2 / (12 * mu * kap)
@@ -178,7 +179,8 @@ def test_packing_pressure_diffuses_like_the_series_solution(strip):
         assert dm == pytest.approx(m_in, rel=2e-3)
         assert h["mass_kg"][-1] - h["mass0_kg"] == pytest.approx(m_in, rel=1e-12)
     print("packing pressure errors (100, 200 steps):", errs)
-    # measured 1.0 % / 0.8 %: backward Euler's time error halves, the rest is the 1 mm P1 mesh (lumped C)
+    # measured 1.0 % / 0.8 % (the same on 1 mm and 2 mm meshes): the error falls with the time step; the
+    # series takes kappa constant, while the Tait kappa varies by 1.1 % over the pressures reached
     assert errs[1] < 0.01 and errs[1] < errs[0], errs
 
 

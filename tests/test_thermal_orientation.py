@@ -88,7 +88,8 @@ def test_thermal_plate_skin_differs_from_the_isothermal_plate_in_the_expected_di
     case = load_case(ROOT / "cases" / "plate_thermal.toml")
     case = dataclasses.replace(
         case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params, "size": SIZE}),
-        output=dataclasses.replace(case.output, frames=0, orientation_frames=0))
+        output=dataclasses.replace(case.output, frames=0, orientation_frames=0),
+        packing=dataclasses.replace(case.packing, steps=5))   # coarse packing steps: seconds, not minutes
     s = run_case(case, tmp_path, progress=False)
     iso = read_reference(REFERENCE)
     assert s["packing"]["n_steps"] >= 1
