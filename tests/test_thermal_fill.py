@@ -127,7 +127,7 @@ def _strip_tait(b3m):
                 b7=0.0, b8=0.0, b9=0.0)
 
 
-def test_packing_pressure_diffuses_like_the_series_solution(strip):
+def test_packing_pressure_diffuses_like_the_series_solution():
     """Newtonian, isothermal (mold at the melt temperature), constant compressibility kappa: with
     ``u = p - p_h``, ``u_t = D u_xx``, ``D = H^2 / (12 mu kappa)``, ``u(0) = 0``, ``u_x(L) = 0``, from the
     pressure of the last fill step."""
@@ -136,6 +136,7 @@ def test_packing_pressure_diffuses_like_the_series_solution(strip):
     mat = ThermalMaterial(density=1340.0, heat_capacity=1700.0, conductivity=0.27, no_flow_temperature=300.0)
     proc = ThermalProcess(material=mat, melt_temperature=533.15, mold_temperature=533.15, viscous_heating=False)
     tait = _strip_tait(1e10)
+    strip = load_mesh("meshes/strip.py", params=dict(size=2e-3, L=L, W=W))   # 2 mm: seconds per run
     p_h = 1.5 * 12 * mu * Q * L / (W * H**3)   # 1.5 x the end-of-fill gate pressure
     kap = float(tait.compressibility(533.15, p_h))
     D = H**2 / (12 * mu * kap)
@@ -172,12 +173,14 @@ def test_packing_pressure_diffuses_like_the_series_solution(strip):
         errs.append(err)
         # packed mass = mass through the gate (the linearised pvT: to 0.1 %)
         h = res.packing
-        dm = h["cavity_mass_kg"][-1] - h["cavity_mass0_kg"]
+        dm = h["full_cavity_mass_kg"][-1] - h["mass0_kg"]   # isothermal: what the compressed cavity holds
         m_in = np.sum(np.array(h["gate_flow_m3s"]) * np.diff(np.r_[res.fill_time_s, h["time_s"]])) \
             * float(tait.density(533.15, p_h))
         assert dm == pytest.approx(m_in, rel=2e-3)
+        assert h["mass_kg"][-1] - h["mass0_kg"] == pytest.approx(m_in, rel=1e-12)
     print("packing pressure errors (100, 200 steps):", errs)
-    # measured 1.0 % / 0.8 %: backward Euler's time error halves, the rest is the 1 mm P1 mesh (lumped C)
+    # measured 1.0 % / 0.8 % (the same on 1 mm and 2 mm meshes): the error falls with the time step; the
+    # series takes kappa constant, while the Tait kappa varies by 1.1 % over the pressures reached
     assert errs[1] < 0.01 and errs[1] < errs[0], errs
 
 
@@ -193,7 +196,9 @@ def test_cooling_melt_is_packed_in_until_the_gate_freezes(strip, pbt):
     # melt comes in while the gate is open (a little flows back as the holding pressure falls), and the
     # freezing gate stops it
     assert np.all(q[:3] > 0) and abs(q[-1]) < 0.05 * q[0], q
-    assert h["cavity_mass_kg"][-1] > 1.03 * h["cavity_mass0_kg"]   # the cooling melt's contraction is fed
+    # the cooling melt's contraction is fed, not all of it (the frozen parts shrink)
+    assert h["mass_kg"][-1] > 1.02 * h["mass0_kg"] and h["full_cavity_mass_kg"][-1] > h["mass_kg"][-1]
+    assert 0 < h["volumetric_shrinkage"] < 0.1
     assert [p for p, _ in phases].count("pack") == h["n_steps"] and phases[-1] == ("pack", True)
     assert np.all(np.isfinite(res.thermal.T)) and res.thermal.T.min() >= 353.15 - 1e-9
 
