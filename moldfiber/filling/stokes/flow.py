@@ -36,7 +36,7 @@ from skfem.helpers import ddot, div, dot, sym_grad
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["StokesSystem", "StokesSolution", "picard", "SOLVERS"]
+__all__ = ["StokesSystem", "StokesSolution", "SlipPenalty", "picard", "SOLVERS"]
 
 SOLVERS = ("direct", "minres", "auto")
 
@@ -66,9 +66,24 @@ class _ViscousAssembler:
             self.K = 2.0 * np.einsum("iabeq,jabeq,eq->qeij", G, G, dx, optimize=True)
         else:
             self.K = 2.0 * np.einsum("iabeq,jabeq,eq->eij", G, G, dx, optimize=True)
+        self.scatter = _Scatter(dofs, ub.N)
+
+    def __call__(self, eta):
+        """CSR matrix for viscosity ``eta`` (E, nqp) Pa s."""
+        if self.per_qp:
+            data = np.einsum("eq,qeij->eij", eta, self.K)
+        else:
+            data = self.K * eta.mean(axis=1)[:, None, None]
+        return self.scatter(data)
+
+
+class _Scatter:
+    """Local matrices (E, nloc, nloc) on dofs (nloc, E) -> CSR, through a fixed ``bincount`` map."""
+
+    def __init__(self, dofs, N):
+        nloc = dofs.shape[0]
         rows = np.repeat(dofs.T, nloc, axis=1).ravel()
         cols = np.tile(dofs.T, (1, nloc)).ravel()
-        N = ub.N
         key = rows.astype(np.int64) * N + cols
         uniq, self.inv = np.unique(key, return_inverse=True)
         r, c = np.divmod(uniq, N)
@@ -76,14 +91,29 @@ class _ViscousAssembler:
         self.indices = c.astype(np.int32)
         self.N, self.n_entries = N, uniq.size
 
-    def __call__(self, eta):
-        """CSR matrix for viscosity ``eta`` (E, nqp) Pa s."""
-        if self.per_qp:
-            data = np.einsum("eq,qeij->eij", eta, self.K).ravel()
-        else:
-            data = (self.K * eta.mean(axis=1)[:, None, None]).ravel()
-        vals = np.bincount(self.inv, weights=data, minlength=self.n_entries)
+    def __call__(self, local):
+        vals = np.bincount(self.inv, weights=local.ravel(), minlength=self.n_entries)
         return sp.csr_matrix((vals, self.indices, self.indptr), shape=(self.N, self.N))
+
+
+class SlipPenalty:
+    """``int_Gamma beta (u.n)(v.n) ds`` on a set of boundary facets: free slip of any orientation.
+
+    Local matrices at ``beta = 1`` are stored per facet; :meth:`__call__` scales them by a
+    per-facet ``beta`` (Pa s/m; 0 switches a facet off).
+    """
+
+    def __init__(self, mesh, ub, facets):
+        self.facets = np.asarray(facets)
+        fb = FacetBasis(mesh, ub.elem, facets=self.facets, intorder=4)
+        nloc = len(fb.basis)
+        n = fb.normals  # (d, F, nqp)
+        un = np.stack([np.einsum("dfq,dfq->fq", np.asarray(fb.basis[i][0]), n) for i in range(nloc)])
+        self.K = np.einsum("ifq,jfq,fq->fij", un, un, np.asarray(fb.dx), optimize=True)
+        self.scatter = _Scatter(fb.element_dofs, ub.N)
+
+    def __call__(self, beta):
+        return self.scatter(self.K * np.asarray(beta)[:, None, None])
 
 
 @BilinearForm
@@ -146,8 +176,8 @@ class StokesSystem:
         return asm(LinearForm(lambda v, w: -pressure * dot(w.n, v)), fb)
 
     # ---------------------------------------------------------------- solve
-    def solve(self, eta, *, dirichlet, values, load=None, method="auto", tol=1e-9, x0=None,
-              reuse_amg=False, pin_pressure=False):
+    def solve(self, eta, *, dirichlet, values, load=None, method="auto", rtol=1e-9, x0=None,
+              reuse_amg=False, pin_pressure=False, extra=None):
         """Solve the Stokes system for viscosity ``eta`` (E, nqp) Pa s.
 
         Parameters
@@ -160,7 +190,7 @@ class StokesSystem:
             Traction load (:meth:`traction_load`).
         method : {"direct", "minres", "auto"}
             "auto": direct in 2D, MINRES + AMG block preconditioner in 3D.
-        tol : float
+        rtol : float
             Relative residual of MINRES.
         x0 : ndarray (Nu + Np,), optional
             Warm start of MINRES.
@@ -168,6 +198,8 @@ class StokesSystem:
             Keep the AMG hierarchy of the previous solve (the viscosity changed a little).
         pin_pressure : bool
             Hold the pressure at vertex 0 at zero (needed when every boundary is Dirichlet).
+        extra : sparse matrix (Nu, Nu), optional
+            Added to the viscous block (a :class:`SlipPenalty`).
         """
         if method not in SOLVERS:
             raise ValueError(f"unknown Stokes solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
@@ -175,6 +207,8 @@ class StokesSystem:
             method = "direct" if self.dim == 2 else "minres"
         t0 = time.perf_counter()
         A = self.viscous(eta)
+        if extra is not None:
+            A = A + extra
         Nu, Np = self.Nu, self.Np
         fixed = np.zeros(Nu, dtype=bool)
         fixed[np.asarray(dirichlet, dtype=int)] = True
@@ -197,7 +231,7 @@ class StokesSystem:
             x = spla.splu(K).solve(b)
             it = 1
         else:
-            x, it = self._minres(K, b, A_II, eta, I, pkeep, tol, x0, reuse_amg, info)
+            x, it = self._minres(K, b, A_II, eta, I, pkeep, rtol, x0, reuse_amg, info)
         u = xD.copy()
         u[I] = x[:I.size]
         p = np.zeros(Np)
@@ -266,7 +300,7 @@ def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
         eta = eta_of(np.full_like(g, max(float(np.mean(g)), 1e-30)))
     else:
         eta = eta_of(system.shear_rate(u0))
-    u_prev, total = u0, 0
+    u_prev, total, change = u0, 0, np.inf
     for k in range(1, max_iter + 1):
         sol = system.solve(eta, **solve_kw)
         total += sol.iterations
@@ -277,7 +311,8 @@ def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
         u_prev = sol.u
         eta = eta_of(system.shear_rate(sol.u))
     else:
-        logger.warning("Picard did not converge in %d iterations (change %.2e)", max_iter, change)
+        if max_iter > 1:
+                logger.warning("Picard did not converge in %d iterations (change %.2e)", max_iter, change)
     sol.info["picard"] = k
     sol.info["eta"] = eta
     sol.iterations = total

@@ -1,0 +1,369 @@
+"""Stokes filling on a fixed mesh: two phases, control-volume fill fraction, exact mass balance.
+
+The whole cavity is solved every step; melt and air are one generalized-Newtonian
+fluid whose viscosity at a quadrature point is ``eta_melt(gamma_dot) (phi + (1 - phi) r)``,
+``phi`` the P1 interpolant of the nodal fill fraction and ``r`` the air/melt
+viscosity ratio (``StokesSettings.air_ratio``). The air leaves the cavity through
+the walls the melt has not reached: a wall facet is no-slip once all its
+vertices are full, before that it is traction-free (the air at ``p = 0``, as the
+Hele-Shaw front has it); ``vent`` facets stay open. The gate is a set inflow
+velocity (plug profile, zero on the gate's rim).
+
+The fill fraction is carried by the flow with the control-volume donor-acceptor
+scheme of the Hele-Shaw solver (:mod:`moldfiber.filling.front`): the Taylor-Hood
+velocity is divergence-free against every P1 pressure test function, so the
+element fluxes ``a_ei = int_e u . grad N_i`` split into antisymmetric pairwise
+fluxes ``f_ij = (a_ej - a_ei) / (d + 1)`` between the vertices of an element that
+balance at every node. Full nodes give melt to the non-full nodes downstream of
+them; these inflows are scaled to the injected rate, overflow is passed on, and
+``sum f_i V_i`` equals the injected volume to round-off. The fill fraction stays
+in [0, 1] and the front is one control volume wide.
+
+Fountain flow and the skin come by themselves: the melt behind the front moves
+fastest in the core, reaches the front and turns to the walls.
+"""
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import ElementTetP2, ElementTriP2, FacetBasis
+
+from ...orientation import manas_zloczower
+from .. import front as fr
+from .flow import SlipPenalty, StokesSystem, picard
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["StokesSettings", "StokesStep", "StokesFillResult", "stokes_fill"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StokesSettings:
+    """Numerical settings of the Stokes fill.
+
+    Attributes
+    ----------
+    steps : int
+        Target steps per fill (volume per step ``cavity / steps``, at most ``growth`` times the
+        volume injected so far).
+    growth : float
+    air_ratio : float
+        Viscosity of the air phase relative to the melt's at the same shear rate.
+    min_shear_rate : float
+        Shear rate floor (1/s) of the viscosity law (a power law has no zero-shear limit).
+    picard_tol, picard_max : float, int
+        Generalized-Newtonian iteration: relative change of the velocity, iterations per step.
+    linear_solver : {"auto", "direct", "minres"}
+    solver_tol : float
+        Relative residual of MINRES.
+    max_steps : int
+    slip_penalty : float
+        Penalty of the free-slip condition on the walls the melt has not reached, relative to
+        ``eta / h`` of the wall element.
+    """
+
+    steps: int = 50
+    growth: float = 0.25
+    air_ratio: float = 1.0e-3
+    min_shear_rate: float = 1.0e-2
+    picard_tol: float = 1.0e-3
+    picard_max: int = 20
+    linear_solver: str = "auto"
+    solver_tol: float = 1.0e-8
+    max_steps: int = 100000
+    slip_penalty: float = 1.0e3
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class StokesStep:
+    """One step, valid over ``[time, time + dt)``: the Hele-Shaw step's contract with one "layer".
+
+    Nodal fields are in the part's x, y, z frame (a section has ``u_y = 0``, ``L[:, :, 1, :] = 0``).
+    """
+
+    index: int
+    time: float  # s
+    dt: float  # s
+    fill: np.ndarray  # (n,) fill fraction at the step start
+    filled: np.ndarray  # (n,) bool
+    wet: np.ndarray  # (n,) bool, full or partly filled
+    pressure: np.ndarray  # (n,) Pa
+    u: np.ndarray  # (n, 1, 3) m/s
+    L: np.ndarray  # (n, 1, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
+    mz: np.ndarray  # (n, 1) Manas-Zloczower number (unclipped; 0.5 where L = 0)
+    gate_pressure: float  # Pa
+    flow_rate: float  # m^3/s (3D) or m^2/s per unit width (section)
+    velocity_dofs: np.ndarray = field(repr=False)  # (Nu,) the P2 solution
+
+
+@dataclass(kw_only=True, eq=False)
+class StokesFillResult:
+    """Histories and final fields of a Stokes fill."""
+
+    time_s: list = field(default_factory=list)
+    gate_pressure_Pa: list = field(default_factory=list)
+    flow_rate: list = field(default_factory=list)
+    injected: list = field(default_factory=list)
+    filled: list = field(default_factory=list)
+    fill_time: np.ndarray = None
+    fill: np.ndarray = None
+    fill_time_s: float = float("nan")
+    filled_fraction: float = 0.0
+    short_shot: bool = False
+    n_steps: int = 0
+    n_solves: int = 0
+    linear_iterations: int = 0
+    unknowns: int = 0
+    solve_time_s: float = 0.0
+    kinematics_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    max_mass_error: float = 0.0
+    max_pressure_Pa: float = 0.0
+
+
+class _Geometry:
+    """P1 gradients, pair lists and boundary data of a cavity, computed once."""
+
+    def __init__(self, cav, S):
+        m = cav.mesh
+        p, t = m.p, m.t
+        d, nv = cav.dim, t.shape[0]
+        J = np.stack([p[:, t[k]] - p[:, t[0]] for k in range(1, nv)], axis=2).transpose(1, 0, 2)  # (E, d, d)
+        Jinv = np.linalg.inv(J)  # rows: gradients of barycentric coordinates 1..d
+        g = np.empty((t.shape[1], nv, d))
+        g[:, 1:, :] = Jinv
+        g[:, 0, :] = -Jinv.sum(axis=1)
+        self.gradN = g
+        self.pairs = [(i, j) for i in range(nv) for j in range(nv) if i != j]
+        rows = np.concatenate([t[i] for i, j in self.pairs])
+        cols = np.concatenate([t[j] for i, j in self.pairs])
+        self.W = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(m.p.shape[1],) * 2)
+        self.W.sum_duplicates()
+        bf = m.boundary_facets()
+        self.walls = np.setdiff1d(bf, cav.gate_facets)  # vents included: they close once full
+        self.vents = cav.vent_facets if cav.vent_facets.size else auto_vents(cav, self.walls)
+        self.is_vent = np.isin(self.walls, self.vents)
+        self.slip = SlipPenalty(m, S.ub, self.walls)
+        fv = m.facets[:, self.walls]
+        if d == 2:
+            self.h_f = np.linalg.norm(p[:, fv[1]] - p[:, fv[0]], axis=0)
+        else:
+            self.h_f = np.sqrt(0.5 * np.linalg.norm(np.cross((p[:, fv[1]] - p[:, fv[0]]).T,
+                                                             (p[:, fv[2]] - p[:, fv[0]]).T), axis=1))
+        self.wall_el = m.f2t[0, self.walls]
+        # the plug inflow profile: 1 on the gate, 0 on its rim (the dofs shared with walls)
+        gate = S.ub.get_dofs(facets=cav.gate_facets).all()
+        wall = S.ub.get_dofs(facets=self.walls).all() if self.walls.size else np.zeros(0, int)
+        self.gate_dofs = gate
+        psi = np.zeros(S.Nu)
+        psi[np.setdiff1d(gate, wall)] = 1.0
+        el = ElementTriP2() if d == 2 else ElementTetP2()
+        fb = FacetBasis(m, el, facets=cav.gate_facets, intorder=4)
+        flux = float(np.sum(np.asarray(fb.interpolate(psi[::d])) * fb.dx))
+        if not flux > 0:
+            raise ValueError(f"{cav.source}: the gate has no interior dofs (refine the mesh at the gate)")
+        n_in = _inward_normal(m, cav.gate_facets)
+        self.gate_values = np.zeros(S.Nu)
+        comp = np.arange(S.Nu) % d
+        self.gate_values[gate] = psi[gate] * n_in[comp[gate]] / flux  # velocity per unit flow rate
+        self.comp = comp
+        self.nodal_dofs = S.ub.nodal_dofs  # (d, n)
+        # lumped P1 projection of grad u: shape values at the quadrature points
+        self.Nq = np.stack([np.asarray(S.pb.basis[k][0]) for k in range(nv)])  # (nv, E, nqp)
+        self.dx = np.asarray(S.ub.dx)
+
+
+def auto_vents(cav, walls, share=0.02):
+    """Vent facets where no ``vent`` group is given: the walls farthest from the gate along the mesh
+    (graph distance), those whose vertices all lie in the last ``share`` of the flow length."""
+    from scipy.sparse.csgraph import dijkstra
+
+    m = cav.mesh
+    e = m.edges if cav.dim == 3 else m.facets
+    ln = np.linalg.norm(m.p[:, e[0]] - m.p[:, e[1]], axis=0)
+    G = sp.coo_matrix((ln, (e[0], e[1])), shape=(cav.n_nodes,) * 2).tocsr()
+    dist = dijkstra(G, directed=False, indices=cav.gate_nodes(), min_only=True)
+    far = dist >= (1.0 - share) * dist.max()
+    return walls[np.all(far[m.facets[:, walls]], axis=0)]
+
+
+def _inward_normal(m, facets):
+    p = m.p
+    f = m.facets[:, facets]
+    if m.dim() == 2:
+        e = p[:, f[1]] - p[:, f[0]]
+        n = np.stack([e[1], -e[0]])
+    else:
+        n = np.cross((p[:, f[1]] - p[:, f[0]]).T, (p[:, f[2]] - p[:, f[0]]).T).T
+    el = m.f2t[0, facets]
+    inward = p[:, m.t[:, el]].mean(axis=1) - p[:, f].mean(axis=1)
+    n = n * np.sign(np.sum(n * inward, axis=0))
+    n = n.sum(axis=1)
+    return n / np.linalg.norm(n)
+
+
+def melt_inflow(geo, t, u_int, full, gate_nodes):
+    """Flow (m^3/s or m^2/s) into each non-full node: from full neighbours by the pairwise element
+    fluxes, and through the gate (the boundary inflow ``-sum_e a_ei`` of a gate node).
+
+    ``u_int`` (E, d): the integral of the velocity over each element.
+    """
+    a = np.einsum("ed,ekd->ek", u_int, geo.gradN)  # (E, nv)
+    nv = t.shape[0]
+    Q = np.zeros(full.size)
+    b_in = -np.bincount(t.ravel(), weights=a.T.ravel(), minlength=full.size)[gate_nodes]
+    Q[gate_nodes] = np.where(full[gate_nodes], 0.0, np.maximum(b_in, 0.0))
+    for i, j in geo.pairs:
+        fij = (a[:, j] - a[:, i]) / nv
+        sel = full[t[i]] & ~full[t[j]] & (fij > 0)
+        Q += np.bincount(t[j][sel], weights=fij[sel], minlength=full.size)
+    return Q
+
+
+def nodal_kinematics(geo, S, cav, u, f):
+    """Nodal velocity (n, 3) and lumped-projected velocity gradient (n, 3, 3) in the part's frame."""
+    d, n, t = cav.dim, cav.n_nodes, cav.mesh.t
+    du = S.ub.interpolate(u).grad  # (d, d, E, nqp)
+    wet_el = np.all(f[t] > 0, axis=0)
+    w = geo.dx * np.where(wet_el, 1.0, 1e-9)[:, None]
+    Lsum = np.zeros((n, d, d))
+    msum = np.zeros(n)
+    for k in range(t.shape[0]):
+        wk = geo.Nq[k] * w  # (E, nqp)
+        msum += np.bincount(t[k], weights=wk.sum(axis=1), minlength=n)
+        Le = np.einsum("ijeq,eq->eij", du, wk).reshape(-1, d * d)
+        for c in range(d * d):
+            Lsum[:, c // d, c % d] += np.bincount(t[k], weights=Le[:, c], minlength=n)
+    Ld = Lsum / msum[:, None, None]
+    ax = list(cav.axes)
+    L3 = np.zeros((n, 3, 3))
+    L3[np.ix_(np.arange(n), ax, ax)] = Ld
+    u3 = np.zeros((n, 3))
+    u3[:, ax] = u[geo.nodal_dofs].T
+    return u3, L3
+
+
+def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callback=None, progress=False):
+    """Fill ``cav`` at a set rate with a generalized-Newtonian melt (isothermal Stokes, two phases).
+
+    Parameters
+    ----------
+    cav : moldfiber.filling.stokes.StokesCavity
+    viscosity : moldfiber.rheology.Viscosity
+    flow_rate : float
+        Injection rate: m^3/s in 3D, m^2/s per unit width for a section.
+    settings : StokesSettings
+    callback : callable, optional
+        Called with each :class:`StokesStep`.
+    progress : bool
+        tqdm bar of the filled fraction.
+    """
+    from threadpoolctl import threadpool_limits
+    from tqdm import tqdm
+
+    if not (np.isfinite(flow_rate) and flow_rate > 0):
+        raise ValueError(f"flow rate must be positive (m^3/s, or m^2/s for a section), got {flow_rate}")
+    st = settings
+    wall0 = time.perf_counter()
+    S = StokesSystem(cav.mesh)
+    geo = _Geometry(cav, S)
+    m, t, n = cav.mesh, cav.mesh.t, cav.n_nodes
+    V = cav.nodal_volumes()
+    V_total = V.sum()
+    f = np.zeros(n)
+    fill_time = np.full(n, np.nan)
+    active = np.ones(n, dtype=bool)
+    res = StokesFillResult(unknowns=S.Nu + S.Np)
+    gate_nodes = cav.gate_nodes()
+    newtonian = viscosity.law == "newtonian"
+    gmin = st.min_shear_rate
+    injected, time_s, k = 0.0, 0.0, 0
+    u_prev, Q_last = None, None
+    bar = tqdm(total=100.0, disable=not progress, unit="%", desc="stokes fill",
+               bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]")
+    with threadpool_limits(limits=1, user_api="blas"):
+        while np.any(f < 1.0) and k < st.max_steps:
+            full = f >= 1.0
+            phi = np.clip(S.nodal_to_qp(f), 0.0, 1.0)
+            scale = phi + (1.0 - phi) * st.air_ratio
+
+            def eta_of(g):
+                return viscosity.viscosity(np.maximum(g, gmin)) * scale
+
+            is_closed = np.all(full[m.facets[:, geo.walls]], axis=0)
+            closed = geo.walls[is_closed]
+            open_bc = np.any(geo.is_vent & ~is_closed)
+            ts = time.perf_counter()
+            if open_bc:
+                noslip = S.ub.get_dofs(facets=closed).all() if closed.size else np.zeros(0, int)
+                D = np.union1d(geo.gate_dofs, noslip)
+                # dry walls slip (u.n = 0 by a penalty ~ 1e3 eta / h), open vents are traction-free
+                eta_w = viscosity.viscosity(np.array([max(gmin, 1.0)]))[0] * scale[geo.wall_el].mean(axis=1)
+                beta = np.where(is_closed | geo.is_vent, 0.0, st.slip_penalty * eta_w / geo.h_f)
+                kw = dict(dirichlet=D, values=geo.gate_values * flow_rate, method=st.linear_solver,
+                          rtol=st.solver_tol, extra=geo.slip(beta))
+                sol = picard(S, eta_of, tol=st.picard_tol, max_iter=1 if newtonian else st.picard_max,
+                             u0=u_prev, **kw)
+                res.n_solves += sol.info.get("picard", 1)
+                res.linear_iterations += sol.iterations
+                u_prev = sol.u
+                u_int = np.einsum("deq,eq->ed", np.asarray(S.ub.interpolate(sol.u)), geo.dx)
+                Q_raw = melt_inflow(geo, t, u_int, full, gate_nodes)
+                Q = fr.inflow(Q_raw, ~full, flow_rate)
+                Q_last = Q
+            else:  # trapped air: no open boundary is left; fill the rest as the last step did
+                if Q_last is None:
+                    raise RuntimeError(f"{cav.source}: no open boundary (vent or unreached wall) at the start")
+                logger.warning("no open wall left at %.1f %% filled: the last nodes fill with the last flow split",
+                               100 * np.dot(f, V) / V_total)
+                Q = fr.inflow(np.where(full, 0.0, np.maximum(Q_last, 0.0) + 1e-30 * V), ~full, flow_rate)
+            res.solve_time_s += time.perf_counter() - ts
+            p_gate = float(np.mean(sol.p[gate_nodes]))
+            dV = min(V_total / st.steps, st.growth * max(injected, 1e-4 * V_total))
+            dt = _step(f, V, Q, flow_rate, dV)
+            if not Q.sum() > 0 or not np.isfinite(dt):
+                raise RuntimeError(f"{cav.source}: no melt flows into the open nodes at t = {time_s:.4g} s "
+                                   f"({100 * np.dot(f, V) / V_total:.1f} % filled)")
+            if callback is not None:
+                tk = time.perf_counter()
+                u3, L3 = nodal_kinematics(geo, S, cav, sol.u, f)
+                step = StokesStep(index=k, time=time_s, dt=dt, fill=f.copy(), filled=full, wet=f > 0,
+                                  pressure=sol.p.copy(), u=u3[:, None, :], L=L3[:, None], mz=manas_zloczower(L3)[:, None],
+                                  gate_pressure=p_gate, flow_rate=flow_rate, velocity_dofs=sol.u)
+                res.kinematics_time_s += time.perf_counter() - tk
+                callback(step)
+            f, theta = fr.advance(f, V, Q, dt, geo.W, active)
+            new = ~np.isnan(theta)
+            fill_time[new] = time_s + theta[new] * dt
+            injected += flow_rate * dt
+            time_s += dt
+            k += 1
+            vol = float(np.dot(f, V))
+            res.max_mass_error = max(res.max_mass_error, abs(vol - injected) / injected)
+            res.time_s.append(time_s - dt)
+            res.gate_pressure_Pa.append(p_gate)
+            res.flow_rate.append(flow_rate)
+            res.injected.append(injected)
+            res.filled.append(vol)
+            bar.update(vol / V_total * 100 - bar.n)
+    bar.close()
+    res.n_steps, res.fill, res.fill_time = k, f, fill_time
+    res.filled_fraction = float(np.dot(f, V) / V_total)
+    res.short_shot = bool(np.any(f < 1.0))
+    res.fill_time_s = time_s if not res.short_shot else float("nan")
+    res.max_pressure_Pa = max(res.gate_pressure_Pa, default=0.0)
+    res.wall_time_s = time.perf_counter() - wall0
+    logger.info("stokes fill: %d steps, %d solves, %.2f s (solve %.2f s)", k, res.n_solves, res.wall_time_s,
+                res.solve_time_s)
+    return res
+
+
+def _step(f, V, Q, total, dV):
+    """Step length (s): the target volume, at least one control volume full, not past the fill end."""
+    open_ = f < 1.0
+    dt_min = float(np.min(fr.time_to_fill(f[open_], V[open_], Q[open_]), initial=np.inf))
+    remaining = float(np.dot(1.0 - f[open_], V[open_]))
+    return min(max(dt_min, dV / total), remaining / total)
