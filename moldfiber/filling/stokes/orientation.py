@@ -1,0 +1,104 @@
+"""Orientation transport on a Stokes fill, and its output (VTK, profiles through the thickness).
+
+On an x-z section the nodes are the material points of the whole thickness:
+the section is one "layer" of the Hele-Shaw transport's P1 SUPG
+(:class:`moldfiber.transport.orientation.OrientationTransport`) in the x-z
+plane, advected with ``(u_x, u_z)`` and driven by the full 3x3 gradient with
+the flow-dependent source; the fountain flow carries the front's orientation
+to the walls (the skin).
+"""
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ...io.vtk import write_unstructured
+from ...transport.orientation import OrientationTransport
+
+__all__ = ["SectionOrientation", "write_stokes_vtu", "through_thickness"]
+
+
+class SectionOrientation:
+    """Fill-step callback transporting A (N, 3, 3) on a 2D section.
+
+    Parameters
+    ----------
+    cav : StokesCavity (2D)
+    model, closure, params, inlet : orientation model, closure, parameters, inlet tensor (3, 3).
+    settings : dict, optional
+        Keywords of :class:`OrientationTransport` (``coupling``, ``tol``, ...).
+    then : callable, optional
+        Next callback in the chain.
+    """
+
+    def __init__(self, cav, *, model="flow_dependent", closure="ibof", params=None, inlet=None, settings=None,
+                 then=None):
+        if cav.dim != 2:
+            raise NotImplementedError("orientation transport on 3D Stokes meshes (tetrahedral SUPG) is not "
+                                      "implemented yet; use a 2D section (stokes_2d)")
+        self.cav = cav
+        self.tr = OrientationTransport(cav.mesh.p, cav.mesh.t, 1, model=model, closure=closure,
+                                       params=params or {}, inlet=inlet, **(settings or {}))
+        self.gate = cav.gate_nodes()
+        self.ax = list(cav.axes)
+        self.then = then
+        self.time_s = 0.0
+        self.last = None
+
+    @property
+    def A(self):
+        """Orientation per node (N, 3, 3)."""
+        return self.tr.A[:, 0]
+
+    def __call__(self, s):
+        t0 = time.perf_counter()
+        self.tr.step(s.dt, s.u[:, :, self.ax], s.L, s.filled, gate=self.gate, potential=s.pressure)
+        self.time_s += time.perf_counter() - t0
+        self.last = s
+        if self.then is not None:
+            self.then(s)
+
+
+def write_stokes_vtu(path, cav, **point_data):
+    """Write a Stokes mesh (section as x, 0, z; or tetrahedra) with nodal fields to ``path`` (.vtu).
+
+    Tensors (n, 3, 3) are written as 9 components; vectors (n, 3) as they are.
+    """
+    n = cav.n_nodes
+    pts = np.zeros((n, 3))
+    pts[:, list(cav.axes)] = cav.mesh.p.T
+    pd = {}
+    for k, v in point_data.items():
+        v = np.asarray(v, dtype=float)
+        pd[k] = v.reshape(n, -1) if v.ndim > 1 else v
+    kind = "triangle" if cav.dim == 2 else "tetra"
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_unstructured(path, pts, [(kind, cav.mesh.t.T.astype(np.int64))], point_data=pd)
+
+
+def through_thickness(cav, values, x0, *, half_width, bins=10, thickness=None):
+    """Bin a nodal field over the thickness at ``x = x0`` (m) of a section.
+
+    Nodes with ``|x - x0| < half_width`` (m) and z in the plate's gap ``[-h/2, h/2]``
+    (``thickness`` h, m; default the range of z there) are grouped into ``bins`` equal z bins.
+
+    Returns
+    -------
+    z_over_h : (bins,) bin centres / h; mean : (bins, ...) the bin means (NaN in empty bins).
+    """
+    x, z = cav.mesh.p
+    sel = np.abs(x - x0) < half_width
+    if thickness is None:
+        lo, hi = z[sel].min(), z[sel].max()
+    else:
+        lo, hi = -0.5 * thickness, 0.5 * thickness
+    sel &= (z >= lo) & (z <= hi)
+    edges = np.linspace(lo, hi, bins + 1)
+    k = np.clip(np.searchsorted(edges, z[sel], side="right") - 1, 0, bins - 1)
+    v = np.asarray(values)[sel]
+    out = np.full((bins,) + v.shape[1:], np.nan)
+    for b in range(bins):
+        if np.any(k == b):
+            out[b] = np.nanmean(v[k == b], axis=0)
+    return (0.5 * (edges[:-1] + edges[1:]) - 0.5 * (lo + hi)) / (hi - lo), out

@@ -1,0 +1,113 @@
+"""A thin slot section: Stokes and Hele-Shaw agree on pressure, velocity profile and orientation.
+
+Both fill a 20 mm long, 2 mm thick film-gated slot at 1e-4 m^2/s per width
+(Hele-Shaw on a 2 mm wide strip), Newtonian 500 Pa s, the flow-dependent
+pARD-RSC model of PBT-GF30 from an isotropic inlet. Away from the gate and
+the front (x = 12 mm, 6 gaps from both) the flow is the same parabola, and the
+orientation of the shell agrees; the core and the skin are where the 3D
+kinematics differ (gate entrance, fountain flow).
+"""
+
+import numpy as np
+import pytest
+
+from moldfiber.filling import FillSettings, fill, layer_positions
+from moldfiber.filling.stokes.cavity import load_volume_mesh
+from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.filling.stokes.orientation import SectionOrientation, through_thickness
+from moldfiber.mesh import load_mesh
+from moldfiber.rheology import make_viscosity
+from moldfiber.transport.run import OrientationRun
+
+MU, Q, B, SIZE, LENGTH, WIDTH = 500.0, 1.0e-4, 1.0e-3, 2.5e-4, 0.02, 0.002
+MODEL = dict(model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"})
+X0 = 0.012  # m, the comparison position
+
+
+@pytest.fixture(scope="module")
+def stokes():
+    cav = load_volume_mesh("meshes/section.py", dim=2, params=dict(size=SIZE, length=LENGTH))
+    steps = []
+    ori = SectionOrientation(cav, **MODEL, then=steps.append)
+    res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
+                      settings=StokesSettings(steps=40), callback=ori)
+    return cav, res, steps, ori
+
+
+@pytest.fixture(scope="module")
+def hele_shaw():
+    cav = load_mesh("meshes/strip.py", params=dict(size=SIZE, L=LENGTH, W=WIDTH))
+    steps = []
+    run = OrientationRun(cav, 20, **MODEL, inlet=np.eye(3) / 3.0)
+
+    def cb(s):
+        steps.append(s)
+        run(s)
+
+    res = fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q * WIDTH, switchover=1.0,
+               settings=FillSettings(layers=20, steps=40), callback=cb)
+    return cav, res, steps, run
+
+
+def _at_fraction(steps, V, frac):
+    return next(s for s in steps if s.fill @ V >= frac * V.sum())
+
+
+def test_pressure_agrees(stokes, hele_shaw):
+    cs, rs, ss, _ = stokes
+    ch, rh, sh, _ = hele_shaw
+    for frac in (0.4, 0.8):
+        s = _at_fraction(ss, cs.nodal_volumes(), frac)
+        h = _at_fraction(sh, ch.nodal_volumes(), frac)
+        # pressure gradient in the developed region behind the front
+        xs, zs = cs.mesh.p
+        xh = ch.mesh.p[0]
+        x_f = frac * LENGTH
+        sel_s = (np.abs(zs) < 0.3 * B) & (xs > 0.3 * x_f) & (xs < 0.7 * x_f)
+        sel_h = (xh > 0.3 * x_f) & (xh < 0.7 * x_f)
+        g_s = np.polyfit(xs[sel_s], s.pressure[sel_s], 1)[0]
+        g_h = np.polyfit(xh[sel_h], h.pressure[sel_h], 1)[0]
+        assert abs(g_s / g_h - 1) < 0.01, f"fill {frac}: dp/dx Stokes {g_s:.4g}, Hele-Shaw {g_h:.4g} Pa/m"
+        # gate pressures: Stokes adds the gate entrance and the front region (under a gap length of slot)
+        dp = s.gate_pressure - h.gate_pressure
+        assert 0 < dp < 12 * MU * Q / (2 * B) ** 2, f"fill {frac}: gate pressure {s.gate_pressure:.4g} vs " \
+                                                      f"{h.gate_pressure:.4g} Pa"
+
+
+def test_gapwise_velocity_profile_agrees(stokes, hele_shaw):
+    cs, _, ss, _ = stokes
+    ch, _, sh, _ = hele_shaw
+    s = _at_fraction(ss, cs.nodal_volumes(), 0.7)
+    h = _at_fraction(sh, ch.nodal_volumes(), 0.7)
+    x0 = 0.35 * LENGTH
+    xs, zs = cs.mesh.p
+    col = np.abs(xs - x0) < 0.6 * SIZE  # the Stokes nodes of one column, pointwise
+    u_s = s.u[col, 0, 0]
+    xh, yh = ch.mesh.p
+    i = np.argmin(np.abs(xh - x0) + np.abs(yh - 0.5 * WIDTH))
+    zeta, _ = layer_positions(20)
+    zh = np.concatenate([[-1.0], zeta, [1.0]]) * B  # no slip at the walls
+    u_h = np.interp(zs[col], zh, np.concatenate([[0.0], h.u[i, :, 0], [0.0]]))
+    err = np.max(np.abs(u_s - u_h)) / u_h.max()
+    assert err < 0.02, f"u(z) Stokes vs Hele-Shaw: {err:.3f} of the centre velocity"
+
+
+def test_orientation_agrees_away_from_gate_and_front(stokes, hele_shaw):
+    cs, _, _, ori = stokes
+    ch, _, _, run = hele_shaw
+    zc, A_s = through_thickness(cs, ori.A, X0, half_width=0.6 * SIZE, bins=10)
+    xh, yh = ch.mesh.p
+    i = np.argmin(np.abs(xh - X0) + np.abs(yh - 0.5 * WIDTH))
+    zeta, _ = layer_positions(20)
+    A_h = run.full_A()[i]
+    A_hi = np.stack([[np.interp(zc, 0.5 * zeta, A_h[:, a, b]) for b in range(3)] for a in range(3)], -1)
+    A_hi = A_hi.transpose(1, 0, 2)
+    # symmetric, trace 1, realizable
+    assert np.allclose(ori.A.trace(axis1=1, axis2=2), 1.0, atol=1e-8)
+    assert np.all(np.linalg.eigvalsh(ori.A) > -1e-8)
+    shell = (np.abs(zc) > 0.2) & (np.abs(zc) < 0.45)
+    d11 = np.abs(A_s[shell, 0, 0] - A_hi[shell, 0, 0])
+    assert d11.max() < 0.03, f"shell A11 Stokes {A_s[shell, 0, 0]} vs Hele-Shaw {A_hi[shell, 0, 0]}"
+    # both see a shell aligned with the flow and a less aligned core
+    core = np.abs(zc) < 0.1
+    assert np.all(A_s[shell, 0, 0] > A_s[core, 0, 0].max())
