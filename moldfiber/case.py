@@ -91,6 +91,21 @@ class NumericsConfig:
     linear_solver: str = _FS.linear_solver
     picard_tol: float = _FS.picard_tol
     picard_max: int = _FS.picard_max
+    solver: str = "hele_shaw"  # or "stokes_2d" (x-z section), "stokes_3d" (moldfiber.stokes_case)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StokesConfig:
+    """Stokes solvers only: ``width`` (m) of the part a section stands for (its flow is
+    ``flow_rate / width`` per unit width); ``air_ratio``: air/melt viscosity; ``linear_solver``:
+    ``auto`` (direct in 2D, MINRES + AMG in 3D), ``direct`` or ``minres``; ``picard_tol``,
+    ``picard_max``: the generalized-Newtonian iteration per step (relative viscosity change)."""
+
+    width: float | None = None
+    air_ratio: float = 1.0e-3
+    linear_solver: str = "auto"
+    picard_tol: float = 1.0e-3
+    picard_max: int = 20
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -137,6 +152,7 @@ class Case:
     numerics: NumericsConfig = NumericsConfig()
     output: OutputConfig = OutputConfig()
     orientation: OrientationConfig | None = None
+    stokes: StokesConfig = StokesConfig()
 
 
 def _make(cls, table, where, path):
@@ -157,7 +173,8 @@ def load_case(path) -> Case:
         raise FileNotFoundError(f"case file {path} does not exist")
     data = read_toml(path, "case file")
     tables = {"mesh": MeshConfig, "material": MaterialConfig, "process": ProcessConfig,
-              "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig}
+              "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig,
+              "stokes": StokesConfig}
     for key in data:
         if key not in tables:
             raise ValueError(f"case file {path}: unknown table {key!r}; valid tables: {', '.join(tables)}")
@@ -171,6 +188,11 @@ def load_case(path) -> Case:
     if sum(x is not None for x in (pr.flow_rate, pr.gate_pressure, pr.flow_rate_profile)) != 1:
         raise ValueError(f"case file {path}: [process] needs exactly one of flow_rate, gate_pressure, "
                          "flow_rate_profile")
+    from .stokes_case import SOLVERS
+
+    solver = parts.get("numerics", NumericsConfig()).solver
+    if solver not in SOLVERS:
+        raise ValueError(f"case file {path}: unknown [numerics] solver {solver!r}; valid solvers: {', '.join(SOLVERS)}")
     return Case(path=path, **parts)
 
 
@@ -264,6 +286,17 @@ def _finish_orientation(run, out, probes, cavity, weld_fields):
     return summ
 
 
+def _run_stokes(case, out, visc, progress):
+    from .stokes_case import run_stokes_case
+    from .transport.run import inlet_tensor
+
+    kw = {}
+    if case.orientation is not None:
+        kw = dict(orientation_params=_orientation_params(case),
+                  inlet=inlet_tensor(case.orientation.inlet, f"case file {case.path}: [orientation] inlet"))
+    return run_stokes_case(case, out, viscosity=visc, progress=progress, **kw)
+
+
 def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     """Run a case (file or :class:`Case`); write ``summary.json`` and the VTK series; return the summary.
 
@@ -277,6 +310,8 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     case = case_path if isinstance(case_path, Case) else load_case(case_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if case.numerics.solver != "hele_shaw":
+        return _run_stokes(case, out, _viscosity(case), progress)
     cavity = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
     visc = _viscosity(case)
     nm, pr = case.numerics, case.process

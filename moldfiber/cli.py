@@ -54,6 +54,10 @@ def _run(args) -> int:
 
 def _digest(s, out) -> str:
     """A few lines of results for the console; everything else is in summary.json."""
+    if s.get("solver", "hele_shaw") != "hele_shaw":
+        from .stokes_case import digest
+
+        return digest(s, out)
     fill = "short shot" if s["short_shot"] else f"filled in {s['fill_time_s']:.4g} s"
     lines = [f"{fill} ({100 * s['filled_fraction']:.1f} %), max gate pressure {s['max_pressure_Pa'] / 1e6:.2f} MPa, "
              f"{s['n_nodes']} nodes x {s['n_layers']} layers, {s['n_steps']} steps"]

@@ -59,7 +59,7 @@ def _duct(side_walls, method):
     p_in = 1.0e6
     load = S.traction_load(m.facets_satisfying(lambda X: X[0] < 1e-12), p_in)
     eta = np.full((m.t.shape[1], S.ub.X.shape[1]), mu)
-    sol = S.solve(eta, dirichlet=D, values=np.zeros(S.Nu), load=load, method=method, tol=1e-10)
+    sol = S.solve(eta, dirichlet=D, values=np.zeros(S.Nu), load=load, method=method, rtol=1e-10)
     Q = float((np.asarray(S.ub.interpolate(sol.u))[0] * S.ub.dx).sum()) / L
     dp = p_in * 1.0e-6 / Q  # linear: the drop at 1e-6 m^3/s
     return dp, duct_pressure_drop(1.0e-6, length=L, W=W, H=H, mu=mu, side_walls=side_walls), sol

@@ -55,7 +55,9 @@ class StokesSettings:
     min_shear_rate : float
         Shear rate floor (1/s) of the viscosity law (a power law has no zero-shear limit).
     picard_tol, picard_max : float, int
-        Generalized-Newtonian iteration: relative change of the velocity, iterations per step.
+        Generalized-Newtonian iteration per step (:func:`.flow.picard`: relative change of the
+        viscosity), warm-started from the last step's velocity. On the plate section (Cross-WLF)
+        1e-2 saved 40 % of the solves but moved the final gate pressure by 1.7 %; 1e-3 by < 0.1 %.
     linear_solver : {"auto", "direct", "minres"}
     solver_tol : float
         Relative residual of MINRES.
@@ -72,7 +74,7 @@ class StokesSettings:
     picard_tol: float = 1.0e-3
     picard_max: int = 20
     linear_solver: str = "auto"
-    solver_tol: float = 1.0e-8
+    solver_tol: float = 1.0e-6
     max_steps: int = 100000
     slip_penalty: float = 1.0e3
 
@@ -122,6 +124,7 @@ class StokesFillResult:
     wall_time_s: float = 0.0
     max_mass_error: float = 0.0
     max_pressure_Pa: float = 0.0
+    max_linear_residual: float = 0.0  # relative residual of the MINRES solves (0: direct)
 
 
 class _Geometry:
@@ -178,7 +181,7 @@ class _Geometry:
 
 def auto_vents(cav, walls, share=0.02):
     """Vent facets where no ``vent`` group is given: the walls farthest from the gate along the mesh
-    (graph distance), those whose vertices all lie in the last ``share`` of the flow length."""
+    (graph distance of their nearest vertex), within the last ``share`` of the flow length."""
     from scipy.sparse.csgraph import dijkstra
 
     m = cav.mesh
@@ -186,8 +189,8 @@ def auto_vents(cav, walls, share=0.02):
     ln = np.linalg.norm(m.p[:, e[0]] - m.p[:, e[1]], axis=0)
     G = sp.coo_matrix((ln, (e[0], e[1])), shape=(cav.n_nodes,) * 2).tocsr()
     dist = dijkstra(G, directed=False, indices=cav.gate_nodes(), min_only=True)
-    far = dist >= (1.0 - share) * dist.max()
-    return walls[np.all(far[m.facets[:, walls]], axis=0)]
+    d_f = dist[m.facets[:, walls]].min(axis=0)  # a facet is as far as its nearest vertex
+    return walls[d_f >= (1.0 - share) * d_f.max()]
 
 
 def _inward_normal(m, facets):
@@ -309,6 +312,7 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
                              u0=u_prev, **kw)
                 res.n_solves += sol.info.get("picard", 1)
                 res.linear_iterations += sol.iterations
+                res.max_linear_residual = max(res.max_linear_residual, sol.info.get("residual", 0.0))
                 u_prev = sol.u
                 u_int = np.einsum("deq,eq->ed", np.asarray(S.ub.interpolate(sol.u)), geo.dx)
                 Q_raw = melt_inflow(geo, t, u_int, full, gate_nodes)
@@ -358,6 +362,9 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     res.wall_time_s = time.perf_counter() - wall0
     logger.info("stokes fill: %d steps, %d solves, %.2f s (solve %.2f s)", k, res.n_solves, res.wall_time_s,
                 res.solve_time_s)
+    if res.max_linear_residual > 100 * st.solver_tol:
+        logger.warning("MINRES reached a relative residual of %.1e only (asked %.1e)", res.max_linear_residual,
+                       st.solver_tol)
     return res
 
 

@@ -237,6 +237,7 @@ class StokesSystem:
         p = np.zeros(Np)
         p[pkeep] = x[I.size:]
         info["solve_s"] = time.perf_counter() - t0 - info["assembly_s"]
+        info.setdefault("residual", 0.0)
         return StokesSolution(u, p, it, info)
 
     def _minres(self, K, b, A_II, eta, I, pkeep, tol, x0, reuse_amg, info):
@@ -257,9 +258,15 @@ class StokesSystem:
         dinv = 1.0 / np.asarray(Mw.sum(axis=1)).ravel()[pkeep]
         amg = ml.aspreconditioner(cycle="V")
         n = K.shape[0]
+        # symmetric diagonal scaling: scipy's MINRES stops on ||r|| relative to ||K|| ||x||, which
+        # a penalty or a viscosity contrast would make meaningless; scaled, the true residual is checked
+        sc = np.concatenate([1.0 / np.sqrt(A_II.diagonal()), np.sqrt(dinv)])
+        Ks = sp.diags(sc) @ K @ sp.diags(sc)
+        bs = sc * b
 
-        def prec(r):
-            return np.concatenate([amg.matvec(r[:n_u]), dinv * r[n_u:]])
+        def prec(r):  # P~ = S^-1 P S^-1
+            r = r / sc
+            return np.concatenate([amg.matvec(r[:n_u]), dinv * r[n_u:]]) / sc
 
         P = spla.LinearOperator((n, n), matvec=prec, dtype=float)
         count = [0]
@@ -267,14 +274,26 @@ class StokesSystem:
         def cb(_):
             count[0] += 1
 
-        x, flag = spla.minres(K, b, M=P, rtol=tol, x0=x0, maxiter=2000, callback=cb)
-        if flag != 0:
-            logger.warning("MINRES did not reach rtol %.1e in %d iterations", tol, count[0])
+        y = None if x0 is None else x0 / sc
+        bnorm = max(np.linalg.norm(b), 1e-300)
+        for _ in range(4):
+            y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
+            x = sc * y
+            res = np.linalg.norm(b - K @ x) / bnorm
+            if res <= 10 * tol:
+                break
+        else:  # reported per fill (StokesFillResult.max_linear_residual), not per solve
+            logger.debug("MINRES: relative residual %.1e after %d iterations (asked %.1e)", res, count[0], tol)
+        info["residual"] = res
         return x, count[0]
 
 
 def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
     """Generalized-Newtonian Picard iteration: ``eta`` from the shear rate of the last iterate.
+
+    Converged when the viscosity the solution implies differs from the one it was solved with
+    by less than ``tol`` (volume-weighted, relative: ``int |eta(u) - eta| / int eta``); a warm
+    start ``u0`` close to the answer (the last step of a fill) then costs one solve.
 
     Parameters
     ----------
@@ -282,38 +301,33 @@ def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
     eta_of : callable
         ``eta_of(gamma_dot)`` -> viscosity (E, nqp) Pa s from the shear rate (E, nqp) 1/s.
     tol : float
-        Largest change of the velocity between iterates relative to its maximum.
+    max_iter : int
     u0 : ndarray (Nu,), optional
-        Start iterate (else the Newtonian solution at ``eta_of(gamma_ref)``, ``gamma_ref``
-        the mean shear rate of a first solve at unit viscosity).
+        Start iterate (else a solve at unit viscosity gives the start shear rate).
     **solve_kw
         Passed to :meth:`StokesSystem.solve`.
 
     Returns
     -------
-    StokesSolution with ``info["picard"]`` the number of iterations.
+    StokesSolution with ``info["picard"]`` the number of solves and ``info["eta_change"]``.
     """
+    dx = np.asarray(system.ub.dx)
     if u0 is None:
-        g = np.ones((system.mesh.t.shape[1], system.ub.X.shape[1]))
-        sol = system.solve(np.ones_like(g), **solve_kw)
-        g = system.shear_rate(sol.u)
-        eta = eta_of(np.full_like(g, max(float(np.mean(g)), 1e-30)))
-    else:
-        eta = eta_of(system.shear_rate(u0))
-    u_prev, total, change = u0, 0, np.inf
+        sol = system.solve(np.ones_like(dx), **solve_kw)
+        u0 = sol.u
+    eta = eta_of(system.shear_rate(u0))
+    total, change = 0, np.inf
     for k in range(1, max_iter + 1):
         sol = system.solve(eta, **solve_kw)
         total += sol.iterations
-        if u_prev is not None:
-            change = np.max(np.abs(sol.u - u_prev)) / max(np.max(np.abs(sol.u)), 1e-300)
-            if change < tol:
-                break
-        u_prev = sol.u
-        eta = eta_of(system.shear_rate(sol.u))
+        eta_new = eta_of(system.shear_rate(sol.u))
+        change = float(np.sum(np.abs(eta_new - eta) * dx) / np.sum(eta * dx))
+        if change < tol:
+            break
+        eta = eta_new
     else:
         if max_iter > 1:
-                logger.warning("Picard did not converge in %d iterations (change %.2e)", max_iter, change)
-    sol.info["picard"] = k
-    sol.info["eta"] = eta
+            logger.warning("Picard did not converge in %d iterations (viscosity change %.2e)", max_iter, change)
+    sol.info.update(picard=k, eta=eta, eta_change=change)
     sol.iterations = total
     return sol

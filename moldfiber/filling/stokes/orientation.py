@@ -78,21 +78,28 @@ def write_stokes_vtu(path, cav, **point_data):
 
 
 def through_thickness(cav, values, x0, *, half_width, bins=10, thickness=None):
-    """Bin a nodal field over the thickness at ``x = x0`` (m) of a section.
+    """Bin a nodal field over the thickness (the last mesh coordinate, z) at an in-plane point.
 
-    Nodes with ``|x - x0| < half_width`` (m) and z in the plate's gap ``[-h/2, h/2]``
-    (``thickness`` h, m; default the range of z there) are grouped into ``bins`` equal z bins.
+    ``x0``: x (m) on a section, or (x, y) in 3D. Nodes within ``half_width`` (m) of it in
+    every in-plane coordinate and with z in ``[-h/2, h/2]`` about the middle of the
+    gap there (``thickness`` h, m; default the range of z there) are grouped into
+    ``bins`` equal z bins.
 
     Returns
     -------
     z_over_h : (bins,) bin centres / h; mean : (bins, ...) the bin means (NaN in empty bins).
     """
-    x, z = cav.mesh.p
-    sel = np.abs(x - x0) < half_width
+    P = cav.mesh.p
+    z = P[-1]
+    x0 = np.atleast_1d(np.asarray(x0, dtype=float))
+    sel = np.all(np.abs(P[:x0.size] - x0[:, None]) < half_width, axis=0)
+    if not np.any(sel):
+        raise ValueError(f"{cav.source}: no mesh node within {half_width} m of {x0.tolist()}")
     if thickness is None:
         lo, hi = z[sel].min(), z[sel].max()
     else:
-        lo, hi = -0.5 * thickness, 0.5 * thickness
+        mid = 0.5 * (z[sel].min() + z[sel].max())
+        lo, hi = mid - 0.5 * thickness, mid + 0.5 * thickness
     sel &= (z >= lo) & (z <= hi)
     edges = np.linspace(lo, hi, bins + 1)
     k = np.clip(np.searchsorted(edges, z[sel], side="right") - 1, 0, bins - 1)

@@ -1,0 +1,61 @@
+"""Stokes fill in 3D (tetrahedra): a film-gated rectangular duct against the duct solution and mass balance."""
+
+import numpy as np
+import pytest
+from skfem import MeshTet
+
+from moldfiber.filling.stokes.cavity import cavity_from_arrays, load_volume_mesh
+from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.filling.stokes.reference import duct_pressure_drop
+from moldfiber.rheology import make_viscosity
+
+L, W, H, MU, Q = 0.012, 0.003, 0.002, 500.0, 1.0e-7  # m, m, m, Pa s, m^3/s
+
+
+@pytest.fixture(scope="module")
+def run():
+    m = MeshTet.init_tensor(np.linspace(0, L, 21), np.linspace(0, W, 5), np.linspace(-H / 2, H / 2, 3))
+    gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
+    cav = cavity_from_arrays(m.p, m.t, gate=gate, source="duct")
+    steps = []
+    res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
+                      settings=StokesSettings(steps=30, linear_solver="direct"), callback=steps.append)
+    return cav, res, steps
+
+
+def test_mass_balance_and_fill_time(run):
+    cav, res, _ = run
+    assert not res.short_shot
+    assert res.max_mass_error < 1e-12
+    assert res.fill_time_s == pytest.approx(L * W * H / Q, rel=1e-9)
+
+
+def test_front_and_pressure_follow_the_duct_solution(run):
+    cav, res, steps = run
+    x = cav.mesh.p[0]
+    dx = L / 20
+    t = np.array([s.time for s in steps])
+    x_f = Q * t / (W * H)
+    front = np.array([x[s.filled].max() if s.filled.any() else 0.0 for s in steps])
+    sel = (t > 0.2 * res.fill_time_s) & (t < 0.9 * res.fill_time_s)
+    assert np.max(np.abs(front[sel] - x_f[sel])) < 2 * dx
+    p = np.array([s.gate_pressure for s in steps])
+    slope = np.polyfit(t[sel], p[sel], 1)[0]
+    ref = duct_pressure_drop(Q, length=1.0, W=W, H=H, mu=MU) * Q / (W * H)  # (dp/dx) (dx_f/dt), side walls
+    assert abs(slope / ref - 1) < 0.05, f"dp/dt {slope:.4g} vs duct {ref:.4g} Pa/s"
+    # a 3D field in the part's frame: the flow goes along x, u_x peaks in the middle of the section
+    s = steps[len(steps) // 2]
+    assert s.u.shape == (cav.n_nodes, 1, 3) and s.L.shape == (cav.n_nodes, 1, 3, 3)
+    y, z = cav.mesh.p[1], cav.mesh.p[2]
+    mid = s.filled & (x > 0.3 * x_f[len(steps) // 2]) & (x < 0.6 * x_f[len(steps) // 2])
+    centre = mid & (np.abs(y - W / 2) < 1e-9) & (np.abs(z) < 1e-9)
+    assert np.all(s.u[centre, 0, 0] > 1.5 * Q / (W * H))
+
+
+def test_plate_with_sprue_mesh_loads():
+    cav = load_volume_mesh("meshes/plate3d.py", dim=3, params=dict(size=4e-3, Lx=0.04, Ly=0.02))
+    assert cav.dim == 3 and set(cav.region_names) == {"plate", "sprue"}
+    assert {"pos1", "pos2", "pos3"} <= set(cav.points)
+    assert cav.gate_facets.size > 0
+    # the gate is the sprue's top: all its nodes at z = h/2 + sprue length
+    assert np.allclose(cav.mesh.p[2, cav.gate_nodes()], 1e-3 + 0.01)
