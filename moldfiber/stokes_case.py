@@ -9,7 +9,7 @@ fill time, pressure, velocity, Mz), ``final.vtu`` (also ``mz_at_fill``, and
 ``A`` with the orientation), and for every probe ``mz_<probe>.png`` (Mz
 through the thickness when the node first fills, as the seed's Figure 14b)
 and, with orientation, ``orientation_<probe>.csv``/``.png`` (the reference
-CSV layout: ``probe, z_over_h, A11, A22, A33, A12, A13, A23``).
+profile format of :mod:`moldfiber.io.reference`, readable by ``moldfiber compare``).
 """
 
 import json
@@ -22,6 +22,7 @@ from .filling.stokes.cavity import load_volume_mesh
 from .filling.stokes.fill import StokesSettings, stokes_fill
 from .filling.stokes.orientation import SectionOrientation, through_thickness, write_stokes_vtu
 from .filling.stokes.record import AtFill
+from .io.reference import write_orientation_profile
 from .io.vtk import PvdSeries
 
 __all__ = ["SOLVERS", "run_stokes_case", "digest"]
@@ -155,12 +156,10 @@ def run_stokes_case(case, out, *, viscosity, orientation_params=None, inlet=None
                  "mz": mz.tolist(), "mz_unclipped": mz_raw.tolist(), "mz_png": str(png)}
         if ori is not None:
             _, A = through_thickness(cav, ori.A, x0, half_width=2.0 * size, bins=10)
-            csv = out / f"orientation_{name}.csv"
-            rows = ["probe,z_over_h,A11,A22,A33,A12,A13,A23"]
-            rows += [f"{name},{z:.5f}," + ",".join(f"{a[i, j]:.6f}" for i, j in
-                                                   ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)))
-                     for z, a in zip(zc, A)]
-            csv.write_text("\n".join(rows) + "\n")
+            ok = np.all(np.isfinite(A), axis=(1, 2))  # bins without a node are left out
+            csv = write_orientation_profile(out / f"orientation_{name}.csv", zc[ok], components=A[ok],
+                                            metadata={"position": name, "frame": "end of fill",
+                                                      "solver": nm.solver})
             png_a = _plot_profile(out / f"orientation_{name}.png", zc,
                                   {"A11": A[:, 0, 0], "A22": A[:, 1, 1], "A33": A[:, 2, 2]},
                                   xlabel="A_ii at the end of fill", title=f"{case.path.stem}: {name}")

@@ -11,7 +11,8 @@ class AtFill:
     The seed paper's Figure 14b plots Mz through the thickness "once the node is fully filled
     for the first time": the flow type of the front passing the node. ``mz`` (n,) and ``L``
     (n, 3, 3) hold it (NaN / 0 for nodes never reached); chain with another callback by
-    ``then``.
+    ``then``. Nodes that fill in the last step keep the value of their last step as a partly
+    filled (front) node; nodes a step fills from empty (overflow) have none (NaN).
     """
 
     def __init__(self, n_nodes, then=None):
@@ -21,7 +22,7 @@ class AtFill:
         self.then = then
 
     def __call__(self, step):
-        sel = step.filled & ~self.done
+        sel = (step.filled | step.wet) & ~self.done  # a wet node's value is provisional until it is full
         self.mz[sel] = step.mz[sel, 0]
         self.L[sel] = step.L[sel, 0]
         self.done |= step.filled
