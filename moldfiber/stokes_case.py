@@ -20,7 +20,7 @@ import numpy as np
 
 from .filling.stokes.cavity import load_volume_mesh
 from .filling.stokes.fill import StokesSettings, stokes_fill
-from .filling.stokes.orientation import SectionOrientation, through_thickness, write_stokes_vtu
+from .filling.stokes.orientation import make_orientation, through_thickness, write_stokes_vtu
 from .filling.stokes.record import AtFill
 from .io.reference import write_orientation_profile
 from .io.vtk import PvdSeries
@@ -119,11 +119,8 @@ def run_stokes_case(case, out, *, viscosity, orientation_params=None, inlet=None
     frames = _Frames(out, cav, case.output.frames)
     ori = None
     if case.orientation is not None:
-        if dim == 3:
-            raise ValueError(f"{where}: orientation transport on stokes_3d meshes is not implemented yet "
-                             "(leave out [orientation], or use stokes_2d on a section)")
         o = case.orientation
-        ori = SectionOrientation(cav, model=o.model, closure=o.closure, params=orientation_params, inlet=inlet,
+        ori = make_orientation(cav, model=o.model, closure=o.closure, params=orientation_params, inlet=inlet,
                                  settings=dict(coupling=o.coupling, tol=o.tol, l_tol=o.l_tol))
     rec = AtFill(cav.n_nodes)
     last = {}
@@ -175,7 +172,7 @@ def run_stokes_case(case, out, *, viscosity, orientation_params=None, inlet=None
         "n_steps": res.n_steps, "n_solves": res.n_solves, "linear_iterations": res.linear_iterations,
         "max_mass_error": res.max_mass_error, "max_linear_residual": res.max_linear_residual, "probes": probes, "vtk": str(out / "fill.pvd"),
         "final_vtu": str(out / "final.vtu"),
-        "orientation": ({"model": case.orientation.model, "time_s": ori.time_s, "stats": ori.tr.stats.as_dict()}
+        "orientation": ({"model": case.orientation.model, "time_s": ori.time_s, "stats": ori.stats()}
                         if ori is not None else "not computed: the case has no [orientation] table"),
     }
     summary["wall_time_s"] = time.perf_counter() - wall0

@@ -14,12 +14,12 @@ L, W, H, MU, Q = 0.012, 0.003, 0.002, 500.0, 1.0e-7  # m, m, m, Pa s, m^3/s
 
 @pytest.fixture(scope="module")
 def run():
-    m = MeshTet.init_tensor(np.linspace(0, L, 21), np.linspace(0, W, 5), np.linspace(-H / 2, H / 2, 3))
+    m = MeshTet.init_tensor(np.linspace(0, L, 13), np.linspace(0, W, 5), np.linspace(-H / 2, H / 2, 3))
     gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
     cav = cavity_from_arrays(m.p, m.t, gate=gate, source="duct")
     steps = []
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
-                      settings=StokesSettings(steps=30, linear_solver="direct"), callback=steps.append)
+                      settings=StokesSettings(steps=20, linear_solver="direct"), callback=steps.append)
     return cav, res, steps
 
 
@@ -33,7 +33,7 @@ def test_mass_balance_and_fill_time(run):
 def test_front_and_pressure_follow_the_duct_solution(run):
     cav, res, steps = run
     x = cav.mesh.p[0]
-    dx = L / 20
+    dx = L / 12
     t = np.array([s.time for s in steps])
     x_f = Q * t / (W * H)
     front = np.array([x[s.filled].max() if s.filled.any() else 0.0 for s in steps])

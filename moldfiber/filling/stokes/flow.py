@@ -39,6 +39,9 @@ logger = logging.getLogger(__name__)
 __all__ = ["StokesSystem", "StokesSolution", "SlipPenalty", "picard", "SOLVERS"]
 
 SOLVERS = ("direct", "minres", "auto")
+# "auto" solves 3D systems below this many unknowns directly: the block-preconditioned MINRES
+# converges slowly on two-phase fills (air/melt viscosity 1e-3, slip penalties), see README
+DIRECT_LIMIT = 60000
 
 
 _QP_LIMIT = 2.0e7  # stored element-matrix entries above which the viscosity is taken per element
@@ -189,7 +192,7 @@ class StokesSystem:
         load : ndarray (Nu,), optional
             Traction load (:meth:`traction_load`).
         method : {"direct", "minres", "auto"}
-            "auto": direct in 2D, MINRES + AMG block preconditioner in 3D.
+            "auto": direct in 2D and below ``DIRECT_LIMIT`` unknowns, else MINRES + AMG.
         rtol : float
             Relative residual of MINRES.
         x0 : ndarray (Nu + Np,), optional
@@ -203,8 +206,8 @@ class StokesSystem:
         """
         if method not in SOLVERS:
             raise ValueError(f"unknown Stokes solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
-        if method == "auto":
-            method = "direct" if self.dim == 2 else "minres"
+        if method == "auto":  # SuperLU while it fits (2D sections, small 3D meshes), else MINRES + AMG
+            method = "direct" if self.dim == 2 or self.Nu + self.Np < DIRECT_LIMIT else "minres"
         t0 = time.perf_counter()
         A = self.viscous(eta)
         if extra is not None:

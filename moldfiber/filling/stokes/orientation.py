@@ -1,6 +1,7 @@
 """Orientation transport on a Stokes fill, and its output (VTK, profiles through the thickness).
 
-On an x-z section the nodes are the material points of the whole thickness:
+In 3D, :class:`VolumeOrientation` runs the tetrahedral SUPG of
+:mod:`moldfiber.transport.tet` (explicit, Strang-split kinetics). On an x-z section the nodes are the material points of the whole thickness:
 the section is one "layer" of the Hele-Shaw transport's P1 SUPG
 (:class:`moldfiber.transport.orientation.OrientationTransport`) in the x-z
 plane, advected with ``(u_x, u_z)`` and driven by the full 3x3 gradient with
@@ -15,8 +16,42 @@ import numpy as np
 
 from ...io.vtk import write_unstructured
 from ...transport.orientation import OrientationTransport
+from ...transport.tet import TetTransport
 
-__all__ = ["SectionOrientation", "write_stokes_vtu", "through_thickness"]
+__all__ = ["SectionOrientation", "VolumeOrientation", "make_orientation", "write_stokes_vtu", "through_thickness"]
+
+
+class VolumeOrientation:
+    """Fill-step callback transporting A (N, 3, 3) on a 3D Stokes mesh (:class:`TetTransport`)."""
+
+    def __init__(self, cav, *, model="flow_dependent", closure="ibof", params=None, inlet=None, settings=None,
+                 then=None):
+        self.cav = cav
+        kw = {k: v for k, v in (settings or {}).items() if k in ("cfl", "rtol", "atol")}
+        self.tr = TetTransport(cav.mesh.p, cav.mesh.t, model=model, closure=closure, params=params, inlet=inlet,
+                               **kw)
+        self.gate = cav.gate_nodes()
+        self.then = then
+        self.time_s = 0.0
+
+    @property
+    def A(self):
+        return self.tr.A
+
+    def stats(self):
+        return {"advection_substeps": self.tr.substeps, "projections": self.tr.projections}
+
+    def __call__(self, s):
+        t0 = time.perf_counter()
+        self.tr.step(s.dt, s.u[:, 0], s.L[:, 0], s.filled, gate=self.gate)
+        self.time_s += time.perf_counter() - t0
+        if self.then is not None:
+            self.then(s)
+
+
+def make_orientation(cav, **kw):
+    """The orientation callback of a cavity: :class:`SectionOrientation` (2D) or :class:`VolumeOrientation` (3D)."""
+    return (SectionOrientation if cav.dim == 2 else VolumeOrientation)(cav, **kw)
 
 
 class SectionOrientation:
@@ -35,8 +70,7 @@ class SectionOrientation:
     def __init__(self, cav, *, model="flow_dependent", closure="ibof", params=None, inlet=None, settings=None,
                  then=None):
         if cav.dim != 2:
-            raise NotImplementedError("orientation transport on 3D Stokes meshes (tetrahedral SUPG) is not "
-                                      "implemented yet; use a 2D section (stokes_2d)")
+            raise ValueError(f"{cav.source}: SectionOrientation needs a 2D section; use VolumeOrientation in 3D")
         self.cav = cav
         self.tr = OrientationTransport(cav.mesh.p, cav.mesh.t, 1, model=model, closure=closure,
                                        params=params or {}, inlet=inlet, **(settings or {}))
@@ -45,6 +79,9 @@ class SectionOrientation:
         self.then = then
         self.time_s = 0.0
         self.last = None
+
+    def stats(self):
+        return self.tr.stats.as_dict()
 
     @property
     def A(self):

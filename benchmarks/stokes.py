@@ -1,0 +1,110 @@
+"""Cost of Stokes fills with orientation: seconds per step and per fill at three mesh sizes, scaling with unknowns.
+
+Run: ``python benchmarks/stokes.py`` (the section: about 2-4 min on 2 cores) and
+``python benchmarks/stokes.py --3d`` (the 3D plate with sprue at three sizes and, with
+``--housing``, one fill of the 40k-tetrahedron housing: tens of minutes). Options:
+``--sizes`` (section element sizes, m), ``--sizes3d``, ``--max-steps`` (3D: time only the
+first steps; the per-fill figure is then that rate times the steps of a whole fill, and is
+marked "projected").
+
+Prints, per mesh: nodes, elements, unknowns (P2 velocity + P1 pressure), steps, solves,
+linear iterations, seconds per step and per fill (flow / orientation / total), and the
+exponent of the per-solve cost against unknowns (least-squares slope of log-log). Material:
+PBT-GF30 (Cross-WLF, 533 K), the seed plate's 2.05e-5 m^3/s; the section takes
+``2.05e-5 / 0.08`` m^2/s per m of width. The machine's load average is printed beside the
+timings: on a shared machine they are inflated by it. Writes ``benchmarks/results/stokes.json``.
+"""
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from moldfiber.filling.stokes.cavity import load_volume_mesh
+from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.filling.stokes.orientation import make_orientation
+from moldfiber.materials import load_material
+from moldfiber.rheology import make_viscosity
+
+ROOT = Path(__file__).resolve().parents[1]
+Q = 2.05e-5  # m^3/s
+
+
+def _viscosity():
+    return make_viscosity(load_material("pbt_gf30")["viscosity"], temperature=533.15)
+
+
+def run_one(script, dim, params, *, steps, max_steps=100000, flow_rate):
+    cav = load_volume_mesh(ROOT / "meshes" / script, dim=dim, params=params)
+    ori = make_orientation(cav, model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"})
+    t0 = time.perf_counter()
+    res = stokes_fill(cav, _viscosity(), flow_rate=flow_rate, callback=ori,
+                      settings=StokesSettings(steps=steps, max_steps=max_steps))
+    wall = time.perf_counter() - t0
+    return {"mesh": script, "params": params, "nodes": cav.n_nodes, "elements": int(cav.mesh.t.shape[1]),
+            "unknowns": res.unknowns, "steps": res.n_steps, "solves": res.n_solves,
+            "linear_iterations": res.linear_iterations, "complete": not res.short_shot,
+            "filled_fraction": res.filled_fraction, "flow_s": res.solve_time_s, "orientation_s": ori.time_s,
+            "total_s": wall, "per_step_s": wall / max(res.n_steps, 1), "per_solve_s": res.solve_time_s / max(res.n_solves, 1),
+            "mass_error": res.max_mass_error, "max_linear_residual": res.max_linear_residual,
+            "load_average": os.getloadavg()}
+
+
+def _print(rows, title):
+    print(f"\n{title}")
+    print(f"{'nodes':>7} {'elems':>7} {'unknowns':>9} {'steps':>5} {'solves':>6} {'lin.it':>7} {'s/solve':>8} "
+          f"{'s/step':>7} {'flow s':>7} {'orient s':>8} {'fill s':>8}  load")
+    for r in rows:
+        fill = f"{r['total_s']:8.1f}" if r["complete"] else f"{r['per_step_s'] * r['steps_per_fill']:7.0f}*"
+        print(f"{r['nodes']:7d} {r['elements']:7d} {r['unknowns']:9d} {r['steps']:5d} {r['solves']:6d} "
+              f"{r['linear_iterations']:7d} {r['per_solve_s']:8.3f} {r['per_step_s']:7.2f} {r['flow_s']:7.1f} "
+              f"{r['orientation_s']:8.1f} {fill}  {r['load_average'][0]:.1f}")
+    if len(rows) > 1:
+        n = np.log([r["unknowns"] for r in rows])
+        c = np.log([r["per_solve_s"] for r in rows])
+        print(f"cost per solve ~ unknowns^{np.polyfit(n, c, 1)[0]:.2f}")
+    if any(not r["complete"] for r in rows):
+        print("* projected: seconds per step over the first steps x steps of a whole fill")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", type=float, nargs="+", default=[8e-4, 5e-4, 3.5e-4])
+    ap.add_argument("--3d", dest="three_d", action="store_true")
+    ap.add_argument("--sizes3d", type=float, nargs="+", default=[5e-3, 4e-3, 3e-3])
+    ap.add_argument("--housing", action="store_true")
+    ap.add_argument("--max-steps", type=int, default=100000)
+    ap.add_argument("--steps", type=int, default=50)
+    a = ap.parse_args(argv)
+    out = {"uptime_start": os.getloadavg()}
+    rows = []
+    for size in a.sizes:
+        r = run_one("section.py", 2, dict(size=size, length=0.08, sprue_length=0.01), steps=a.steps,
+                    flow_rate=Q / 0.08)
+        r["steps_per_fill"] = r["steps"]
+        rows.append(r)
+    _print(rows, "2D section of the plate with its sprue (x-z, plane strain), fill with orientation")
+    out["section"] = rows
+    if a.three_d:
+        rows3 = []
+        for size in a.sizes3d:
+            r = run_one("plate3d.py", 3, dict(size=size), steps=a.steps, max_steps=a.max_steps, flow_rate=Q)
+            r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
+            rows3.append(r)
+        _print(rows3, "3D plate with sprue (tetrahedra, MINRES + AMG), fill with orientation")
+        out["plate3d"] = rows3
+    if a.housing:
+        r = run_one("housing3d.py", 3, dict(size=1.5e-3), steps=40, max_steps=a.max_steps, flow_rate=Q)
+        r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
+        _print([r], "3D housing (40k tetrahedra), fill with orientation")
+        out["housing3d"] = r
+    path = ROOT / "benchmarks" / "results" / "stokes.json"
+    path.write_text(json.dumps(out, indent=1))
+    print(f"\nwrote {path}")
+
+
+if __name__ == "__main__":
+    main()
