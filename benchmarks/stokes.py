@@ -72,7 +72,7 @@ def _print(rows, title):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", type=float, nargs="+", default=[8e-4, 5e-4, 3.5e-4])
+    ap.add_argument("--sizes", type=float, nargs="+", default=[8e-4, 6e-4, 4.5e-4])
     ap.add_argument("--3d", dest="three_d", action="store_true")
     ap.add_argument("--sizes3d", type=float, nargs="+", default=[5e-3, 4e-3, 3e-3])
     ap.add_argument("--housing", action="store_true")
@@ -86,6 +86,9 @@ def main(argv=None):
                     flow_rate=Q / 0.08)
         r["steps_per_fill"] = r["steps"]
         rows.append(r)
+        print(f"section size {size:g} m: {r['unknowns']} unknowns, {r['total_s']:.1f} s "
+              f"(flow {r['flow_s']:.1f}, orientation {r['orientation_s']:.1f}), load {r['load_average'][0]:.1f}",
+              flush=True)
     _print(rows, "2D section of the plate with its sprue (x-z, plane strain), fill with orientation")
     out["section"] = rows
     if a.three_d:
@@ -102,7 +105,7 @@ def main(argv=None):
         _print([r], "3D housing (40k tetrahedra), fill with orientation")
         out["housing3d"] = r
     path = ROOT / "benchmarks" / "results" / "stokes.json"
-    path.write_text(json.dumps(out, indent=1))
+    path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(f"\nwrote {path}")
 
 

@@ -6,6 +6,7 @@ from skfem import MeshTet
 
 from moldfiber.filling.stokes.cavity import cavity_from_arrays, load_volume_mesh
 from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.filling.stokes.orientation import VolumeOrientation
 from moldfiber.filling.stokes.reference import duct_pressure_drop
 from moldfiber.rheology import make_viscosity
 
@@ -18,20 +19,21 @@ def run():
     gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
     cav = cavity_from_arrays(m.p, m.t, gate=gate, source="duct")
     steps = []
+    ori = VolumeOrientation(cav, model="flow_dependent", params={"material": "pbt_gf30"}, then=steps.append)
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
-                      settings=StokesSettings(steps=20, linear_solver="direct"), callback=steps.append)
-    return cav, res, steps
+                      settings=StokesSettings(steps=20, linear_solver="direct"), callback=ori)
+    return cav, res, steps, ori
 
 
 def test_mass_balance_and_fill_time(run):
-    cav, res, _ = run
+    cav, res, _, _ = run
     assert not res.short_shot
     assert res.max_mass_error < 1e-12
     assert res.fill_time_s == pytest.approx(L * W * H / Q, rel=1e-9)
 
 
 def test_front_and_pressure_follow_the_duct_solution(run):
-    cav, res, steps = run
+    cav, res, steps, _ = run
     x = cav.mesh.p[0]
     dx = L / 12
     t = np.array([s.time for s in steps])
@@ -50,6 +52,18 @@ def test_front_and_pressure_follow_the_duct_solution(run):
     mid = s.filled & (x > 0.3 * x_f[len(steps) // 2]) & (x < 0.6 * x_f[len(steps) // 2])
     centre = mid & (np.abs(y - W / 2) < 1e-9) & (np.abs(z) < 1e-9)
     assert np.all(s.u[centre, 0, 0] > 1.5 * Q / (W * H))
+
+
+def test_orientation_in_3d_shell_aligned_core_less(run):
+    cav, _, _, ori = run
+    A = ori.A
+    assert np.allclose(np.trace(A, axis1=1, axis2=2), 1.0, atol=1e-8)
+    assert np.all(np.linalg.eigvalsh(A) > -1e-8)
+    x, y, z = cav.mesh.p
+    mid = (x > 0.3 * L) & (x < 0.7 * L) & (np.abs(y - W / 2) < 1e-9)
+    shell, core = mid & np.isclose(np.abs(z), H / 2), mid & np.isclose(z, 0.0)
+    # strongly sheared near the walls (A11 large), weakly in the core
+    assert A[shell, 0, 0].mean() > A[core, 0, 0].mean() + 0.1
 
 
 def test_plate_with_sprue_mesh_loads():
