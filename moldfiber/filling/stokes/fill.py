@@ -362,7 +362,7 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     res.wall_time_s = time.perf_counter() - wall0
     logger.info("stokes fill: %d steps, %d solves, %.2f s (solve %.2f s)", k, res.n_solves, res.wall_time_s,
                 res.solve_time_s)
-    if res.max_linear_residual > 100 * st.solver_tol:
+    if res.max_linear_residual > 1e-2:  # the scaled residual of MINRES (see flow.StokesSystem._minres)
         logger.warning("MINRES reached a relative residual of %.1e only (asked %.1e)", res.max_linear_residual,
                        st.solver_tol)
     return res

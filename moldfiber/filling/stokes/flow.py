@@ -278,15 +278,13 @@ class StokesSystem:
             count[0] += 1
 
         y = None if x0 is None else x0 / sc
-        bnorm = max(np.linalg.norm(b), 1e-300)
-        for _ in range(4):
-            y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
-            x = sc * y
-            res = np.linalg.norm(b - K @ x) / bnorm
-            if res <= 10 * tol:
-                break
-        else:  # reported per fill (StokesFillResult.max_linear_residual), not per solve
-            logger.debug("MINRES: relative residual %.1e after %d iterations (asked %.1e)", res, count[0], tol)
+        # scipy's MINRES stops on its own estimate (relative to ||K~|| ||y||), meaningful on the
+        # scaled system; the true scaled residual is reported (restarts did not lower it further)
+        y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
+        x = sc * y
+        res = np.linalg.norm(bs - Ks @ y) / max(np.linalg.norm(bs), 1e-300)
+        if flag != 0:
+            logger.debug("MINRES: no convergence in %d iterations (residual %.1e)", count[0], res)
         info["residual"] = res
         return x, count[0]
 
