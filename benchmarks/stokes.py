@@ -4,8 +4,7 @@ Run: ``python benchmarks/stokes.py`` (the section: about 2-4 min on 2 cores) and
 ``python benchmarks/stokes.py --3d`` (the 3D plate with sprue at three sizes and, with
 ``--housing``, one fill of the 40k-tetrahedron housing: tens of minutes). Options:
 ``--sizes`` (section element sizes, m), ``--sizes3d``, ``--max-steps`` (3D: time only the
-first steps; the per-fill figure is then that rate times the steps of a whole fill, and is
-marked "projected").
+first steps; a partial fill prints the filled fraction instead of a per-fill time), ``--out``.
 
 Prints, per mesh: nodes, elements, unknowns (P2 velocity + P1 pressure), steps, solves,
 linear iterations, seconds per step and per fill (flow / orientation / total), and the
@@ -58,7 +57,7 @@ def _print(rows, title):
     print(f"{'nodes':>7} {'elems':>7} {'unknowns':>9} {'steps':>5} {'solves':>6} {'lin.it':>7} {'s/solve':>8} "
           f"{'s/step':>7} {'flow s':>7} {'orient s':>8} {'fill s':>8}  load")
     for r in rows:
-        fill = f"{r['total_s']:8.1f}" if r["complete"] else f"{r['per_step_s'] * r['steps_per_fill']:7.0f}*"
+        fill = f"{r['total_s']:8.1f}" if r["complete"] else f"{100 * r['filled_fraction']:6.1f}%*"
         print(f"{r['nodes']:7d} {r['elements']:7d} {r['unknowns']:9d} {r['steps']:5d} {r['solves']:6d} "
               f"{r['linear_iterations']:7d} {r['per_solve_s']:8.3f} {r['per_step_s']:7.2f} {r['flow_s']:7.1f} "
               f"{r['orientation_s']:8.1f} {fill}  {r['load_average'][0]:.1f}")
@@ -67,7 +66,8 @@ def _print(rows, title):
         c = np.log([r["per_solve_s"] for r in rows])
         print(f"cost per solve ~ unknowns^{np.polyfit(n, c, 1)[0]:.2f}")
     if any(not r["complete"] for r in rows):
-        print("* projected: seconds per step over the first steps x steps of a whole fill")
+        print("* partial fill (--max-steps): the filled fraction reached; the early steps are short "
+              "(growth-limited), so no per-fill figure is projected")
 
 
 def main(argv=None):
@@ -78,6 +78,7 @@ def main(argv=None):
     ap.add_argument("--housing", action="store_true")
     ap.add_argument("--max-steps", type=int, default=100000)
     ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "stokes.json"))
     a = ap.parse_args(argv)
     out = {"uptime_start": os.getloadavg()}
     rows = []
@@ -97,14 +98,14 @@ def main(argv=None):
             r = run_one("plate3d.py", 3, dict(size=size), steps=a.steps, max_steps=a.max_steps, flow_rate=Q)
             r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
             rows3.append(r)
-        _print(rows3, "3D plate with sprue (tetrahedra, MINRES + AMG), fill with orientation")
+        _print(rows3, "3D plate with sprue (tetrahedra, solver auto: SuperLU below 60k unknowns), fill with orientation")
         out["plate3d"] = rows3
     if a.housing:
         r = run_one("housing3d.py", 3, dict(size=1.5e-3), steps=40, max_steps=a.max_steps, flow_rate=Q)
         r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
         _print([r], "3D housing (40k tetrahedra), fill with orientation")
         out["housing3d"] = r
-    path = ROOT / "benchmarks" / "results" / "stokes.json"
+    path = Path(a.out)
     path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(f"\nwrote {path}")
 
