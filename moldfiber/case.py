@@ -98,6 +98,21 @@ class NumericsConfig:
     linear_solver: str = _FS.linear_solver
     picard_tol: float = _FS.picard_tol
     picard_max: int = _FS.picard_max
+    solver: str = "hele_shaw"  # or "stokes_2d" (x-z section), "stokes_3d" (moldfiber.stokes_case)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StokesConfig:
+    """Stokes solvers only: ``width`` (m) of the part a section stands for (its flow is
+    ``flow_rate / width`` per unit width); ``air_ratio``: air/melt viscosity; ``linear_solver``:
+    ``auto`` (direct in 2D, MINRES + AMG in 3D), ``direct`` or ``minres``; ``picard_tol``,
+    ``picard_max``: the generalized-Newtonian iteration per step (relative viscosity change)."""
+
+    width: float | None = None
+    air_ratio: float = 1.0e-3
+    linear_solver: str = "auto"
+    picard_tol: float = 1.0e-3
+    picard_max: int = 20
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,6 +191,7 @@ class Case:
     orientation: OrientationConfig | None = None
     thermal: ThermalConfig | None = None
     packing: PackingConfig | None = None
+    stokes: StokesConfig = StokesConfig()
 
 
 def _make(cls, table, where, path):
@@ -197,7 +213,8 @@ def load_case(path) -> Case:
     data = read_toml(path, "case file")
     tables = {"mesh": MeshConfig, "material": MaterialConfig, "process": ProcessConfig,
               "numerics": NumericsConfig, "output": OutputConfig, "orientation": OrientationConfig,
-              "thermal": ThermalConfig, "packing": PackingConfig}
+              "thermal": ThermalConfig, "packing": PackingConfig,
+              "stokes": StokesConfig}
     for key in data:
         if key not in tables:
             raise ValueError(f"case file {path}: unknown table {key!r}; valid tables: {', '.join(tables)}")
@@ -221,6 +238,14 @@ def load_case(path) -> Case:
             raise ValueError(f"case file {path}: [packing] needs a [thermal] table (cooling and pvT of the melt)")
         if parts["packing"].pressure_profile is None:
             raise ValueError(f"case file {path}: [packing] needs pressure_profile = [[t_s, p_Pa], ...]")
+    from .stokes_case import SOLVERS
+
+    solver = parts.get("numerics", NumericsConfig()).solver
+    if solver not in SOLVERS:
+        raise ValueError(f"case file {path}: unknown [numerics] solver {solver!r}; valid solvers: {', '.join(SOLVERS)}")
+    if solver != "hele_shaw" and ("thermal" in parts or "packing" in parts):
+        raise ValueError(f"case file {path}: [thermal] and [packing] need [numerics] solver = \"hele_shaw\" "
+                         f"(the Stokes solvers are isothermal), got {solver!r}")
     return Case(path=path, **parts)
 
 
@@ -384,6 +409,17 @@ def _finish_orientation(run, out, probes, cavity, weld_fields, stage="end of fil
     return summ
 
 
+def _run_stokes(case, out, visc, progress):
+    from .stokes_case import run_stokes_case
+    from .transport.run import inlet_tensor
+
+    kw = {}
+    if case.orientation is not None:
+        kw = dict(orientation_params=_orientation_params(case),
+                  inlet=inlet_tensor(case.orientation.inlet, f"case file {case.path}: [orientation] inlet"))
+    return run_stokes_case(case, out, viscosity=visc, progress=progress, **kw)
+
+
 def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     """Run a case (file or :class:`Case`); write ``summary.json`` and the VTK series; return the summary.
 
@@ -397,6 +433,8 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     case = case_path if isinstance(case_path, Case) else load_case(case_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if case.numerics.solver != "hele_shaw":
+        return _run_stokes(case, out, _viscosity(case), progress)
     cavity = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
     visc = _viscosity(case)
     nm, pr = case.numerics, case.process
