@@ -11,7 +11,9 @@ from moldfiber.micro import (FiberSpec, InteractionParams, PlanarElongation, Sim
     (dict(length=-1.0), "FiberSpec.length"),
     (dict(length=1e-5, diameter=2e-5), "must exceed the diameter"),
     (dict(aspect_model="jeffery"), "aspect_model"),
-    (dict(n_segments=3), "n_segments"),
+    (dict(n_segments=3), "youngs_modulus"),
+    (dict(n_segments=20, youngs_modulus=7e10), "longer than 2 d"),
+    (dict(n_segments=0), "n_segments"),
 ])
 def test_fiber_spec_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -65,3 +65,33 @@ def test_packed_shear_run_never_overlaps_beyond_the_contact_tolerance(rve):
     assert res.stats["steps"] >= 60
     # contacts really happened (the test would be empty otherwise)
     assert np.min(res.min_gap[1:]) < r.delta_lub
+
+
+def _check_packing(rve, fiber, A, tol_gap):
+    """Brute-force (numpy) check of a packing: no axis distance below d + tol_gap over
+    all pairs and periodic images, fiber ends inside the non-periodic edges, A on target."""
+    hl, a = fiber.length / 2, fiber.diameter / 2
+    x, p, size = rve.x, rve.p, rve.size
+    i, j = np.triu_indices(len(x), 1)
+    dv = x[j] - x[i]
+    per = np.asarray(rve.periodic)
+    dv -= np.where(per, np.round(dv / size) * size, 0.0)
+    s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
+    dist = np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1)
+    assert dist.min() >= fiber.diameter + tol_gap, f"axis distance {dist.min() / fiber.diameter:.4f} d"
+    for k in np.nonzero(~per)[0]:
+        ext = hl * np.abs(p[:, k]) + a
+        # documented: the surface stays within min_gap/2 = 0.01 d of the wall
+        pen = max((rve.lo[k] - (x[:, k] - ext)).max(), (x[:, k] + ext - rve.lo[k] - size[k]).max())
+        assert pen <= 0.01 * fiber.diameter * (1 + 1e-9), f"a fiber pierces wall {k} by {pen / fiber.diameter:.3g} d"
+    assert np.abs(p.T @ p / len(p) - A).max() < 2e-3
+
+
+def test_rve_between_walls_reaches_15_percent_planar():
+    A = np.diag([0.45, 0.1, 0.45])
+    size = (6e-4, 3e-4, 5e-4)
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.15, A=A, periodic=(True, False, False), seed=2)
+    assert rve.volume_fraction == pytest.approx(0.15, rel=2.0 / len(rve.x))
+    _check_packing(rve, FIBER, A, 0.01 * FIBER.diameter - 1e-12)
+    # the elongation layout: centred in x and y, z from 0
+    assert np.allclose(rve.lo, [-3e-4, -1.5e-4, 0.0])

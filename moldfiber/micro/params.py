@@ -53,13 +53,19 @@ class FiberSpec:
     aspect_model : name in :data:`ASPECT_MODELS` giving the effective aspect
         ratio r_e used for the Jeffery shape factor ``xi = (r_e^2 - 1)/(r_e^2 + 1)``.
         Default ``"cox"``: a cylinder rotates like an ellipsoid of r_e = 1.24 r / sqrt(ln r).
-    n_segments : segments per fiber; only 1 (rigid single-segment fibers) is implemented.
+    n_segments : segments per fiber (1: a rigid fiber). Several segments make a chain
+        joined by ball-and-socket joints with a bending stiffness (seed eqs. 33-35,
+        :mod:`moldfiber.micro.chains`); each segment must be longer than 2 d.
+    youngs_modulus : Young's modulus E of the fiber, Pa, required for chains: the joints
+        carry the bending moment ``M = (E I / l_s) theta`` (I = pi d^4/64, l_s = l/n_segments,
+        theta the angle between neighbouring segments).
     """
 
     length: float = 2.5e-4
     diameter: float = 1.0e-5
     aspect_model: str = "cox"
     n_segments: int = 1
+    youngs_modulus: float | None = None
 
     def __post_init__(self):
         _positive("FiberSpec.length", self.length)
@@ -68,9 +74,16 @@ class FiberSpec:
             raise ValueError(f"FiberSpec.length ({self.length} m) must exceed the diameter ({self.diameter} m)")
         if self.aspect_model not in ASPECT_MODELS:
             raise ValueError(f"FiberSpec.aspect_model {self.aspect_model!r} unknown; valid: {sorted(ASPECT_MODELS)}")
-        if self.n_segments != 1:
-            raise ValueError("FiberSpec.n_segments: only 1 (rigid fibers) is implemented; "
-                             f"got {self.n_segments}. Chains (seed eqs. 33-35) are not built yet.")
+        if int(self.n_segments) != self.n_segments or self.n_segments < 1:
+            raise ValueError(f"FiberSpec.n_segments must be an integer >= 1, got {self.n_segments!r}")
+        if self.n_segments > 1:
+            if self.length / self.n_segments <= 2.0 * self.diameter:
+                raise ValueError(f"FiberSpec.n_segments = {self.n_segments}: segments of "
+                                 f"{self.length / self.n_segments:.3g} m must be longer than 2 d = {2 * self.diameter:.3g} m")
+            if self.youngs_modulus is None:
+                raise ValueError("FiberSpec.youngs_modulus (Pa) is required when n_segments > 1 (bending stiffness)")
+        if self.youngs_modulus is not None:
+            _positive("FiberSpec.youngs_modulus", self.youngs_modulus)
 
     @property
     def aspect_ratio(self) -> float:
@@ -87,6 +100,18 @@ class FiberSpec:
         """Jeffery shape factor of r_e, -."""
         re = self.effective_aspect_ratio
         return (re * re - 1.0) / (re * re + 1.0)
+
+    @property
+    def segment_length(self) -> float:
+        """l_s = l / n_segments, m."""
+        return self.length / self.n_segments
+
+    @property
+    def bending_stiffness(self) -> float:
+        """Joint stiffness k_b = E I / l_s, N m (0 for a rigid single-segment fiber)."""
+        if self.n_segments == 1 or self.youngs_modulus is None:
+            return 0.0
+        return self.youngs_modulus * np.pi * self.diameter**4 / 64.0 / self.segment_length
 
     @property
     def volume(self) -> float:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .chains import ChainModel, chain_segments
 from .contacts import pair_contacts, wall_contacts
 from .hydro import drag_coefficients, jeffery_omega, propagator
 from .neighbours import find_pairs
@@ -58,7 +59,9 @@ class StepControl:
 class Result:
     """Output of :func:`simulate`: times (s), imposed strain (-), A (nt, 3, 3), A by
     layers in y (nt, n_layers, 3, 3), final x, p, smallest gap per output interval (m)
-    and a stats dict (steps, pair rebuilds, PCG iterations, seconds per phase)."""
+    and a stats dict (steps, pair rebuilds, PCG iterations, seconds per phase). For chains
+    x and p are the fibers' centroids and end-to-end directions, ``segments`` holds the
+    segments' (x, p) and the snapshots hold segments."""
 
     t: np.ndarray
     strain: np.ndarray
@@ -69,6 +72,7 @@ class Result:
     min_gap: np.ndarray
     stats: dict = field(default_factory=dict)
     snapshots: list = field(default_factory=list)
+    segments: tuple | None = None
 
 
 def orientation_tensor(p):
@@ -101,7 +105,7 @@ def _check_state(x, p):
 def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
              interactions: InteractionParams = InteractionParams(), control: StepControl = StepControl(),
              n_out: int = 101, n_layers: int = 5, external_force=None, snapshot_every: int = 0,
-             clock=time.perf_counter):
+             initial_segments=None, clock=time.perf_counter):
     """Run the DEM from state (x, p) to ``t_end``.
 
     Parameters
@@ -114,6 +118,8 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
         fiber centres, N (used by the two-fiber tests).
     n_out : number of output times (uniform in t, including 0 and t_end).
     snapshot_every : keep (t, x, p) at every k-th output (0: none).
+    initial_segments : chains only: (xs, ps) of shape (N n_s, 3) to start from bent chains
+        (segment k of fiber f in row ``f n_s + k``); default straight chains along p.
 
     Returns
     -------
@@ -124,7 +130,6 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     if n_out < 2:
         raise ValueError(f"n_out must be >= 2, got {n_out}")
     x, p = _check_state(x, p)
-    N = len(x)
     L = flow.L
     rate = flow.rate
     xi = fiber.xi
@@ -133,6 +138,20 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     K = 6.0 * np.pi * viscosity * a * a
     dt_nom = control.max_strain / rate if rate > 0 else t_end / 100.0
+    chain = None
+    if fiber.n_segments > 1:
+        # the bodies of the balance are the segments; A and the layers use the fibers
+        chain = ChainModel(fiber, viscosity, len(x))
+        if initial_segments is None:
+            x, p = chain_segments(x, p, fiber)
+        else:
+            x, p = _check_state(*initial_segments)
+            if len(x) != chain.n_fibers * chain.ns:
+                raise ValueError(f"initial_segments must hold N n_segments = {chain.n_fibers * chain.ns} rows, "
+                                 f"got {len(x)}")
+        hl, zeta = chain.hl, chain.zeta
+        dt_nom = min(dt_nom, chain.dt_limit())
+    N = len(x)
     dt_min = control.min_dt_fraction * dt_nom
     cut = d + ip.delta_lub + ip.skin
     Lnorm = np.linalg.norm(L)
@@ -145,14 +164,22 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     stats = dict(steps=0, rebuilds=0, cg_iterations=0, slips=0, dt_limited=0,
                  t_neighbours=0.0, t_contacts=0.0, t_solve=0.0, t_update=0.0, n_fibers=N)
 
+    def fibers(t):
+        if chain is None:
+            return x, p
+        _, xc, pc = chain.frame(x, p, flow.box(t))
+        return xc, pc
+
     def record(k, t):
-        A[k] = orientation_tensor(p)
+        xf, pf = fibers(t)
+        A[k] = orientation_tensor(pf)
         lo, size, _, _ = flow.box(t)
         if size[1] > 1e29:
-            ylo, yhi = x[:, 1].min(), x[:, 1].max() + 1e-30
+            ylo = xf[:, 1].min()
+            yhi = ylo + max(xf[:, 1].max() - ylo, 1e-9 * fiber.length)
         else:
             ylo, yhi = lo[1], lo[1] + size[1]
-        A_layers[k] = layer_tensors(x, p, ylo, yhi, n_layers)
+        A_layers[k] = layer_tensors(xf, pf, ylo, yhi, n_layers)
         if snapshot_every and k % snapshot_every == 0:
             snaps.append((t, x.copy(), p.copy()))
 
@@ -171,15 +198,23 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
         if ip.enabled and (pairs is None or Lnorm * (2 * fiber.length + cut) * (t - t_build)
                            + 2.0 * disp.max(initial=0.0) > ip.skin):
             pairs = find_pairs(x, p, hl, cut, lo, size, per, off)
+            if chain is not None:
+                pairs = chain.filter_pairs(pairs)
             t_build, disp = t, np.zeros(N)
             stats["rebuilds"] += 1
         t1 = clock()
         stats["t_neighbours"] += t1 - t0
         U0 = x @ L.T
+        if chain is not None:
+            xu, xc, pc = chain.frame(x, p, (lo, size, per, off))
+            corr = chain.correction(xu, xc, pc, L)
+            U0 += corr
         Om0 = jeffery_omega(p, L, xi)
         fext = np.zeros((N, 6))
         if external_force is not None:
             fext[:, :3] = external_force(t, x, p) if callable(external_force) else external_force
+        if chain is not None:
+            fext[:, 3:] += chain.torques(p)
         for attempt in range(3):
             if ip.enabled:
                 m = len(pairs[0])
@@ -208,25 +243,38 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 ci = cj = empty_i
                 ri = rj = nn = v0 = np.empty((0, 3))
                 h = cn = ct = fs = wf = muc = np.empty(0)
+            joint = np.zeros(len(ci), bool)
+            if chain is not None:
+                # joints enter as isotropic resistances that never slip and never limit the step
+                jc = chain.joints(x, xu, p, U0, Om0, L, dt)
+                m = len(jc[0])
+                ci, cj = np.concatenate([ci, jc[0]]), np.concatenate([cj, jc[1]])
+                ri, rj = np.concatenate([ri, jc[2]]), np.concatenate([rj, jc[3]])
+                nn, v0 = np.concatenate([nn, jc[4]]), np.concatenate([v0, jc[5]])
+                cn, ct = np.concatenate([cn, jc[6]]), np.concatenate([ct, jc[6]])
+                h = np.concatenate([h, np.full(m, np.inf)])
+                fs, wf = np.concatenate([fs, np.zeros(m)]), np.concatenate([wf, np.zeros(m)])
+                muc = np.concatenate([muc, np.zeros(m)])
+                joint = np.concatenate([joint, np.ones(m, bool)])
             fe = fs[:, None] * nn
             t2 = clock()
             stats["t_contacts"] += t2 - t1
             for sweep in range(control.friction_sweeps + 1):
-                if len(ci) == 0 and external_force is None:
+                if len(ci) == 0 and not fext.any():
                     y[:] = 0.0
                     break
                 b = fext.copy()
                 contact_rhs(N, ci, cj, ri, rj, nn, cn, ct, v0, fe, b)
                 y, its, res = pcg(b, p, zeta, ci, cj, ri, rj, nn, cn, ct, y, control.cg_tol, control.cg_maxiter)
                 stats["cg_iterations"] += its
-                if not np.any(ct > 0):
+                if not np.any((ct > 0) & ~joint):
                     break
                 vrel = v0 + _contact_velocity(y, ci, cj, ri, rj)
                 vn = np.einsum("qi,qi->q", vrel, nn)
                 vt = vrel - vn[:, None] * nn
                 vtn = np.linalg.norm(vt, axis=1)
                 fn = np.maximum(fs - np.where(h < ip.delta_sur, ip.contact_stiffness * dt, 0.0) * vn, 0.0)
-                slip = (ct > 0) & (ct * vtn > wf * muc * fn)
+                slip = (ct > 0) & ~joint & (ct * vtn > wf * muc * fn)
                 if not slip.any():
                     break
                 stats["slips"] += int(slip.sum())
@@ -261,7 +309,7 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 prop_cache.clear()
             prop_cache[key] = propagator(L, xi, dt)
         Ex, Ep = prop_cache[key]
-        x = x @ Ex.T + dt * y[:, :3]
+        x = x @ Ex.T + dt * (y[:, :3] if chain is None else y[:, :3] + corr)
         p = p @ Ep.T + dt * np.cross(y[:, 3:], p)
         p /= np.linalg.norm(p, axis=1)[:, None]
         disp += dt * move
@@ -273,8 +321,12 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
             record(k_out, t)
             k_out += 1
     strain = rate * t_out
-    return Result(t=t_out, strain=strain, A=A, A_layers=A_layers, x=x, p=p, min_gap=min_gap,
-                  stats=stats, snapshots=snaps)
+    xf, pf = fibers(t)
+    res = Result(t=t_out, strain=strain, A=A, A_layers=A_layers, x=xf, p=pf, min_gap=min_gap,
+                 stats=stats, snapshots=snaps)
+    if chain is not None:
+        res.segments = (x, p)
+    return res
 
 
 def _contact_velocity(y, ci, cj, ri, rj):
