@@ -4,9 +4,9 @@ Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 1 min here, --tabl
 Prints a table and writes it to ``benchmarks/results/dem.txt``.
 
 Configurations: planar elongation (0.05 1/s, 900 Pa s, seed Table 6 fibers 250 x 10 um)
-between walls. The 5 % case is a generated isotropic-in-plane RVE (``generate_rve``);
+between walls. The 5 % and 15 % cases are generated RVEs (``generate_rve``, A11 = A33 = 0.45);
 18 % and 30 % use a staggered lattice of nearly aligned fibers (random tilts that
-keep it overlap-free), because the RVE generator does not reach these fractions yet.
+keep it overlap-free), because the RVE generator jams near 17 % between walls.
 The Table 6 estimate extrapolates the measured steps per unit strain and fiber-steps/s
 at 18 % to 13904 fibers and Hencky strain 2. Timings on the shared 2-core machine are
 inflated by other jobs running at the same time.
@@ -99,6 +99,11 @@ def main(argv=None):
     rve_rate = (res.stats["steps"] / strain, res.stats["n_fibers"] * res.stats["steps"] / wall)
     out.append(line("RVE 5 % (A11=A33=0.45)", res, wall))
     print(out[-1])
+    rve15 = generate_rve(fiber=FIBER, size=(6e-4, 3e-4 if args.quick else 6e-4, 5e-4), volume_fraction=0.15,
+                         A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1)
+    res, wall = run(rve15.x, rve15.p, rve15.size, strain)
+    out.append(line("RVE 15 % (A11=A33=0.45)", res, wall))
+    print(out[-1])
     per_vf = {}
     for vf in (0.05, 0.18, 0.30):
         x, p, size = lattice(vf, n0, rng)
@@ -136,6 +141,10 @@ def main(argv=None):
                    f"{res.stats['steps'] / 0.2:.0f} steps/strain: {2 * wall / 0.2:.0f} s")
         print(out[-2])
         print(out[-1])
+    import os
+
+    out.append(f"load average during the run: {os.getloadavg()} on 2 shared cores (timings inflated by other jobs)")
+    print(out[-1])
     dest = Path(__file__).resolve().parent / "results" / "dem.txt"
     dest.write_text("\n".join(out) + "\n")
 

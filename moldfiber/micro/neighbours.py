@@ -123,6 +123,15 @@ def _scan(x, p, i, hl, cut, lo, size, ncell, periodic, le_offset, start, order, 
             min_image(d, size, periodic, le_offset, sh)
             if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > rc * rc:
                 continue
+            # bounding boxes of the two segments grown by cut: most candidates fail here,
+            # before the closest-point computation (planar packings: thin boxes in y)
+            far = False
+            for k in range(3):
+                if abs(d[k]) > hl * (abs(p[i, k]) + abs(p[j, k])) + cut:
+                    far = True
+                    break
+            if far:
+                continue
             if _pair_gap(x, p, i, j, hl, size, periodic, le_offset, d, sh, cjw) < cut:
                 if write:
                     out_j[cnt] = j

@@ -146,8 +146,9 @@ class InteractionParams:
     stick_resistance : tangential resistance while sticking, N s/m; None: 100 x the
         perpendicular drag coefficient of one fiber.
     min_sin_angle : floor of sin(theta) for near-parallel pairs, - (0.1).
-    skin : Verlet skin, m (default d when None): pairs are searched within
-        ``delta_lub + skin`` and the list is rebuilt when a fiber end has moved skin/2.
+    skin : Verlet skin, m (default 2 d when None): pairs are searched within
+        ``delta_lub + skin`` and the list is rebuilt when a bound on the relative motion
+        of two listed segments exceeds the skin (at strain 0.01 per step: every ~3 steps).
     enabled : False switches all fiber-fiber and fiber-wall forces off (dilute tests).
     """
 
@@ -189,7 +190,7 @@ class InteractionParams:
         out = replace(self, delta_lub=self.delta_lub if self.delta_lub is not None else 0.5 * d,
                       delta_sur=self.delta_sur if self.delta_sur is not None else 0.01 * d,
                       contact_stiffness=kn, stick_resistance=cs,
-                      skin=self.skin if self.skin is not None else d)
+                      skin=self.skin if self.skin is not None else 2.0 * d)
         if out.delta_sur >= out.delta_lub:
             raise ValueError(f"InteractionParams.delta_sur ({out.delta_sur} m) must be below "
                              f"delta_lub ({out.delta_lub} m)")

@@ -106,7 +106,7 @@ def run_virtual_test(case, out_dir):
     entries = []
     for k, (t, x, p) in enumerate(res.snapshots):
         name = out / f"fibers_{k:04d}.vtu"
-        write_fibers_vtk(name, x, p, fiber.length)
+        write_fibers_vtk(name, x, p, fiber.segment_length)  # snapshots of chains hold segments
         entries.append((t, name))
     write_pvd(out / "fibers.pvd", entries)
     log.info("%s: %d fibers, %d steps, %.1f s", c["where"], len(rve.x), res.stats["steps"], res.stats["t_run"])

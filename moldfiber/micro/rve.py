@@ -350,7 +350,10 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     nst = int(np.ceil(np.log(s0) / -np.log(compression))) if s0 > 1.0 else 0
     scales = s0 ** (1.0 - np.arange(nst + 1) / max(nst, 1))
     cur = size * scales[0]
-    x = (rng.uniform(size=(n, 3)) - 0.5) * cur
+    # random centres; in non-periodic directions such that both ends are inside (the
+    # migration moves fibers by a fraction of d per block, not by half a fiber length)
+    ext = np.where(periodic, 0.5 * cur, np.minimum(hl * np.abs(p) + a, 0.5 * cur))
+    x = (rng.uniform(size=(n, 3)) - 0.5) * (cur - 2.0 * ext + np.where(periodic, cur, 0.0))
     lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
     stats = dict(iterations=0, pair_searches=0, stages=len(scales))
     worst = dA = np.inf
