@@ -1,7 +1,7 @@
 """The seed paper's section 3.2 studies at sizes that run here: A(t) over Hencky strain in
 planar elongation for several rates, fiber lengths, volume fractions and viscosities.
 
-Run: ``python benchmarks/dem_studies.py --out out/dem_studies [--study rate length ...]``
+Run: ``python benchmarks/dem_studies.py --out out/dem_studies [--study rate length ...] [--quick]``
 (about 10-20 min on the shared 2-core machine for all four). Writes per run the virtual
 test outputs (CSV, layer CSV, PNG, VTK) under ``OUT/<study>/<label>/``, one plot per study
 (``OUT/<study>.png``: A11, A22, A33 over strain for each variant) and ``OUT/summary.csv``
@@ -44,6 +44,11 @@ def _length_case(base, length):
     return c
 
 
+def _with(case, **interactions):
+    case.setdefault("interactions", {}).update(interactions)
+    return case
+
+
 def studies(base):
     """{study: [(label, case dict)]}."""
     def var(**kw):
@@ -59,6 +64,13 @@ def studies(base):
         "volume_fraction": [(f"vf {100 * v:.1f} %", var(rve__volume_fraction=v)) for v in (0.039, 0.08, 0.13)],
         "viscosity": [(f"mu {m:.0f} Pa s", var(flow__viscosity=m, flow__rate=0.5, rve__volume_fraction=0.08))
                       for m in (300.0, 600.0, 900.0, 1200.0)],
+        # the default contact stiffness scales with mu x rate, which makes the model exactly
+        # invariant to both in strain units; a fixed stiffness (its value at 900 Pa s, 0.5 1/s)
+        # is what can make the viscosity matter, as in the paper
+        "viscosity_fixed_kn": [(f"mu {m:.0f} Pa s, k_n fixed",
+                                _with(var(flow__viscosity=m, flow__rate=0.5, rve__volume_fraction=0.08),
+                                      contact_stiffness=100.0 * 25.0 * 900.0 * 2.5e-4 * 0.5))
+                               for m in (300.0, 600.0, 900.0, 1200.0)],
     }
 
 
@@ -86,9 +98,15 @@ def plot_study(path, name, runs):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="output folder")
-    ap.add_argument("--study", nargs="*", default=None, help="subset of: rate length volume_fraction viscosity")
+    ap.add_argument("--study", nargs="*", default=None,
+                    help="subset of: rate length volume_fraction viscosity viscosity_fixed_kn")
+    ap.add_argument("--quick", action="store_true",
+                    help="half the region height (half the fibers) and Hencky strain 1 instead of 2")
     args = ap.parse_args(argv)
     base = tomllib.loads(BASE.read_text())
+    if args.quick:
+        base["rve"]["size"][1] *= 0.5
+        base["flow"]["strain"] = 1.0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -97,6 +115,8 @@ def main(argv=None):
             continue
         done = []
         for label, case in runs:
+            if args.quick:
+                case["flow"]["strain"] = 1.0
             t0 = time.perf_counter()
             tag = label.replace(" ", "_").replace("/", "").replace("%", "pc").replace("=", "")
             res = run_virtual_test(case, out / name / tag)
@@ -106,6 +126,8 @@ def main(argv=None):
             row = dict(study=name, label=label, fibers=st["n_fibers"], volume_fraction=st["volume_fraction"],
                        steps=st["steps"], seconds=round(wall, 1))
             for e in (0.5, 1.0, 2.0):
+                if e > res.strain[-1] + 1e-9:
+                    continue
                 k = int(np.argmin(np.abs(res.strain - e)))
                 for i in range(3):
                     row[f"A{i + 1}{i + 1}@{e:g}"] = round(float(res.A[k, i, i]), 4)
@@ -113,7 +135,7 @@ def main(argv=None):
             print(row, flush=True)
         plot_study(out / f"{name}.png", name, done)
     with (out / "summary.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=list(max(rows, key=len)), restval="")
         w.writeheader()
         w.writerows(rows)
 
