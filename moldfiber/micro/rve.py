@@ -357,18 +357,36 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
     stats = dict(iterations=0, pair_searches=0, stages=len(scales))
     worst = dA = np.inf
-    for k, sc in enumerate(scales):
-        if k > 0:
-            x *= sc / scales[k - 1]
-            cur = size * sc
-        x, p, worst, dA = _migrate(x, p, -0.5 * cur, cur, periodic, hl, a, sep, d, A, lam,
-                                   a_tol if k == len(scales) - 1 else np.inf, 0.5 * gap, max_blocks, stats)
-        if worst > 0.5 * gap:
-            raise RuntimeError(f"RVE generation: overlaps of up to {worst / d:.3g} d remain at volume fraction "
-                               f"{volume_fraction / sc**3:.3g} (stage {k + 1} of {len(scales)}) after {max_blocks} "
-                               "migration blocks; lower volume_fraction or raise max_blocks")
-        log.info("RVE stage %d/%d: volume fraction %.3f, %d L-BFGS iterations so far", k + 1, len(scales),
-                 volume_fraction / sc**3, stats["iterations"])
+    # stages; a stage that does not clear its overlaps is retried from the last clear packing
+    # with half the compression step (down to 1/16 of it) before giving up
+    x, p, worst, dA = _migrate(x, p, -0.5 * cur, cur, periodic, hl, a, sep, d, A, lam,
+                               a_tol if nst == 0 else np.inf, 0.5 * gap, max_blocks, stats)
+    sc, step, k = scales[0], -np.log(compression), 0
+    sc_new = sc
+    while worst <= 0.5 * gap and sc > 1.0 + 1e-12:
+        sc_new = max(sc * np.exp(-step), 1.0)
+        xn = x * (sc_new / sc)
+        cur = size * sc_new
+        last = sc_new <= 1.0 + 1e-12
+        xn, pn, worst, dA = _migrate(xn, p.copy(), -0.5 * cur, cur, periodic, hl, a, sep, d, A, lam,
+                                     a_tol if last else np.inf, 0.5 * gap, max_blocks, stats)
+        if worst <= 0.5 * gap:
+            x, p, sc = xn, pn, sc_new
+            step = min(1.5 * step, -np.log(compression))
+            k += 1
+            log.info("RVE stage %d: volume fraction %.3f, %d L-BFGS iterations so far", k,
+                     volume_fraction / sc**3, stats["iterations"])
+        elif step > -np.log(compression) / 16.0:
+            step *= 0.5
+            stats["retries"] = stats.get("retries", 0) + 1
+            worst = 0.0  # keep going from the last clear packing
+            log.info("RVE: stage to %.3f jammed, retrying with step %.4f", volume_fraction / sc_new**3, step)
+    if worst > 0.5 * gap:
+        raise RuntimeError(f"RVE generation: overlaps of up to {worst / d:.3g} d remain at volume fraction "
+                           f"{volume_fraction / sc_new**3:.3g} (reached {volume_fraction / sc**3:.3g}) after "
+                           f"{max_blocks} migration blocks and {stats.get('retries', 0)} smaller steps; "
+                           "lower volume_fraction or raise max_blocks")
+    stats["stages"] = k + 1
     if dA >= a_tol:
         raise RuntimeError(f"RVE generation: |A - target| = {dA:.3g} >= a_tol = {a_tol} after the last stage; "
                            "raise max_blocks or a_tol")

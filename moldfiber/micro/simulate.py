@@ -37,7 +37,8 @@ class StepControl:
     gap_fraction : an approaching gap h closes by at most this fraction of max(h, delta_sur) per step, -.
     max_move : largest end displacement relative to the flow per step, in fiber diameters, -.
     min_dt_fraction : the smallest step as a fraction of the strain-limited one, -.
-    cg_tol, cg_maxiter : PCG relative residual and iteration cap.
+    cg_tol, cg_maxiter : PCG relative residual (1e-6: on a 15 % RVE 2.8x faster than 1e-9,
+        A identical to 1e-9) and iteration cap.
     friction_sweeps : stick/slip re-solves per step.
     """
 
@@ -45,7 +46,7 @@ class StepControl:
     gap_fraction: float = 0.5
     max_move: float = 0.2
     min_dt_fraction: float = 1e-3
-    cg_tol: float = 1e-9
+    cg_tol: float = 1e-6
     cg_maxiter: int = 2000
     friction_sweeps: int = 3
 
