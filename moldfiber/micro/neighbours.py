@@ -1,7 +1,7 @@
 """Neighbour search: cell lists (numba) giving candidate segment pairs within a cut-off.
 
-Cells are at least ``l + cut`` wide (a bound on the centre distance of two
-segments closer than ``cut``); each fiber scans its 27 neighbour cells, across
+Cells are at least ``2 hl max|p_k| + cut`` wide in direction k (a bound on the
+centre offset of two segments closer than ``cut``; at most ``l + cut``); each fiber scans its 27 neighbour cells, across
 a Lees-Edwards boundary the row is shifted by the offset. Every candidate is
 confirmed with the exact segment-segment distance on its minimum image, so a
 pair is listed once (i < j) with the shift of j's image. Very small systems
@@ -239,7 +239,10 @@ def find_pairs(x, p, half_length, cut, lo, size, periodic, le_offset=0.0):
         if not per[k]:  # the cells span the fibers, not a (possibly unbounded) box
             lo[k] = x[:, k].min()
             size[k] = x[:, k].max() - lo[k] + 1e-12 * (1.0 + abs(lo[k]))
-    ncell = np.maximum(np.minimum(size // (2 * half_length + cut), 1 << 20).astype(np.int64), 1)
+    # a pair closer than cut is at most hl (|p_ik| + |p_jk|) + cut apart in direction k, so cells
+    # of width 2 hl max|p_k| + cut suffice for the 27-cell stencil (aligned fibers: thin cells)
+    width = 2.0 * half_length * np.abs(p).max(axis=0) + cut
+    ncell = np.maximum(np.minimum(size // width, 1 << 20).astype(np.int64), 1)
     if np.prod(ncell) > 8 * x.shape[0] + 64:  # sparse systems: cap the number of cells
         ncell = np.maximum((ncell * (8 * x.shape[0] / np.prod(ncell)) ** (1 / 3)).astype(np.int64), 1)
     if x.shape[0] < 32:
