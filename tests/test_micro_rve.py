@@ -95,3 +95,34 @@ def test_rve_between_walls_reaches_15_percent_planar():
     _check_packing(rve, FIBER, A, 0.01 * FIBER.diameter - 1e-12)
     # the elongation layout: centred in x and y, z from 0
     assert np.allclose(rve.lo, [-3e-4, -1.5e-4, 0.0])
+
+
+def test_sam_objective_gradient_matches_finite_differences(rng):
+    """The migration objective's analytic gradient (centres and directions, walls, orientation
+    penalty) against central differences on a small overlapping configuration."""
+    from moldfiber.micro.neighbours import find_pairs
+    from moldfiber.micro.sam import sam_objective
+
+    n, hl, a, sep = 12, 1.0, 0.05, 0.11
+    size, lo = np.array([2.2, 0.8, 0.6]), np.array([-1.1, -0.4, -0.3])
+    per = np.array([False, False, False])
+    x = lo + rng.uniform(size=(n, 3)) * size
+    q = rng.normal(size=(n, 3))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    i, j, s = find_pairs(x, q, hl, 0.5, lo, size, per, 0.0)
+    At = np.diag([0.5, 0.2, 0.3])
+    gx, gq = np.zeros_like(x), np.zeros_like(q)
+    E, worst = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq)
+    assert E > 0 and worst > 0  # overlaps and wall penetrations present: the test is not empty
+    h = 1e-6
+    g2x, g2q = np.zeros_like(x), np.zeros_like(q)
+    for arr, g in ((x, gx), (q, gq)):
+        for m in range(n):
+            for k in range(3):
+                old = arr[m, k]
+                arr[m, k] = old + h
+                Ep, _ = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)
+                arr[m, k] = old - h
+                Em, _ = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)
+                arr[m, k] = old
+                assert (Ep - Em) / (2 * h) == pytest.approx(g[m, k], abs=1e-5 + 1e-4 * abs(g[m, k])), (m, k)
