@@ -65,3 +65,64 @@ def test_packed_shear_run_never_overlaps_beyond_the_contact_tolerance(rve):
     assert res.stats["steps"] >= 60
     # contacts really happened (the test would be empty otherwise)
     assert np.min(res.min_gap[1:]) < r.delta_lub
+
+
+def _check_packing(rve, fiber, A, tol_gap):
+    """Brute-force (numpy) check of a packing: no axis distance below d + tol_gap over
+    all pairs and periodic images, fiber ends inside the non-periodic edges, A on target."""
+    hl, a = fiber.length / 2, fiber.diameter / 2
+    x, p, size = rve.x, rve.p, rve.size
+    i, j = np.triu_indices(len(x), 1)
+    dv = x[j] - x[i]
+    per = np.asarray(rve.periodic)
+    dv -= np.where(per, np.round(dv / size) * size, 0.0)
+    s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
+    dist = np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1)
+    assert dist.min() >= fiber.diameter + tol_gap, f"axis distance {dist.min() / fiber.diameter:.4f} d"
+    for k in np.nonzero(~per)[0]:
+        ext = hl * np.abs(p[:, k]) + a
+        # documented: the surface stays within min_gap/2 = 0.01 d of the wall
+        pen = max((rve.lo[k] - (x[:, k] - ext)).max(), (x[:, k] + ext - rve.lo[k] - size[k]).max())
+        assert pen <= 0.01 * fiber.diameter * (1 + 1e-9), f"a fiber pierces wall {k} by {pen / fiber.diameter:.3g} d"
+    assert np.abs(p.T @ p / len(p) - A).max() < 2e-3
+
+
+def test_rve_between_walls_reaches_15_percent_planar():
+    A = np.diag([0.45, 0.1, 0.45])
+    size = (6e-4, 3e-4, 5e-4)
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.15, A=A, periodic=(True, False, False), seed=2)
+    assert rve.volume_fraction == pytest.approx(0.15, rel=2.0 / len(rve.x))
+    _check_packing(rve, FIBER, A, 0.01 * FIBER.diameter - 1e-12)
+    # the elongation layout: centred in x and y, z from 0
+    assert np.allclose(rve.lo, [-3e-4, -1.5e-4, 0.0])
+
+
+def test_sam_objective_gradient_matches_finite_differences(rng):
+    """The migration objective's analytic gradient (centres and directions, walls, orientation
+    penalty) against central differences on a small overlapping configuration."""
+    from moldfiber.micro.neighbours import find_pairs
+    from moldfiber.micro.sam import sam_objective
+
+    n, hl, a, sep = 12, 1.0, 0.05, 0.11
+    size, lo = np.array([2.2, 0.8, 0.6]), np.array([-1.1, -0.4, -0.3])
+    per = np.array([False, False, False])
+    x = lo + rng.uniform(size=(n, 3)) * size
+    q = rng.normal(size=(n, 3))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    i, j, s = find_pairs(x, q, hl, 0.5, lo, size, per, 0.0)
+    At = np.diag([0.5, 0.2, 0.3])
+    gx, gq = np.zeros_like(x), np.zeros_like(q)
+    E, worst = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq)
+    assert E > 0 and worst > 0  # overlaps and wall penetrations present: the test is not empty
+    h = 1e-6
+    g2x, g2q = np.zeros_like(x), np.zeros_like(q)
+    for arr, g in ((x, gx), (q, gq)):
+        for m in range(n):
+            for k in range(3):
+                old = arr[m, k]
+                arr[m, k] = old + h
+                Ep, _ = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)
+                arr[m, k] = old - h
+                Em, _ = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)
+                arr[m, k] = old
+                assert (Ep - Em) / (2 * h) == pytest.approx(g[m, k], abs=1e-5 + 1e-4 * abs(g[m, k])), (m, k)
