@@ -445,9 +445,18 @@ def run_case(case_path, out_dir, *, progress=True, on_step=()) -> dict:
     writer = FrameWriter(out / "fill.pvd", cavity, case.output, probes)
     orient = _orientation_run(case, cavity, out) if case.orientation is not None else None
     steps = (writer, *((orient,) if orient else ()), *on_step)
-    res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure, profile=pr.flow_rate_profile,
-               max_pressure=pr.max_pressure, switchover=pr.switchover, end_time=pr.end_time, settings=settings,
-               callback=_chain(*steps), progress=progress, thermal=thermal, packing=packing)
+    try:
+        res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure,
+                   profile=pr.flow_rate_profile, max_pressure=pr.max_pressure, switchover=pr.switchover,
+                   end_time=pr.end_time, settings=settings, callback=_chain(*steps), progress=progress,
+                   thermal=thermal, packing=packing)
+    except BaseException:
+        if orient is not None:   # join the transport's worker thread (its own error, if any, is lost)
+            try:
+                orient.close()
+            except Exception:
+                pass
+        raise
     meeting, weld = weld_lines(cavity.mesh.p.T, cavity.mesh.t.T, res.fill_time)
     weld_fields = {"meeting_angle": np.nan_to_num(meeting, nan=-1.0), "weld_line": weld.astype(float)}
     writer.finish(res, **weld_fields)

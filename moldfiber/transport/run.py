@@ -99,6 +99,7 @@ class OrientationRun:
         self.pipeline = bool(pipeline)
         self._pool = None
         self._pending = None
+        self._caller_threads = None
         self.wait_s = 0.0     # the caller waiting for the worker, s
         self.prep_s = 0.0     # the caller preparing the steps (symmetry check, SUPG matrices), s
         self.busy_s = 0.0     # the worker busy (kinematics it asked for, transport, frames), s
@@ -189,6 +190,12 @@ class OrientationRun:
         if self.pipeline and _threadsafe_numba():
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="moldfiber-orientation")
+                # the fill's own numba kernels on one thread (numba's setting is per thread): two
+                # teams of spinning OpenMP threads on two cores once slowed a 21k plate run 2.5x
+                import numba
+
+                self._caller_threads = numba.get_num_threads()
+                numba.set_num_threads(1)
             self._pending = self._pool.submit(self._advance, s, u, L, frozen, prep, True)
             self.pipelined_steps += 1
         else:
@@ -205,13 +212,18 @@ class OrientationRun:
                 self.wait_s += time.perf_counter() - t0
 
     def close(self):
-        """Join the worker and shut its thread down."""
+        """Join the worker, shut its thread down and give the caller's numba threads back."""
         try:
             self.wait()
         finally:
             if self._pool is not None:
                 self._pool.shutdown()
                 self._pool = None
+            if self._caller_threads is not None:
+                import numba
+
+                numba.set_num_threads(self._caller_threads)
+                self._caller_threads = None
 
     def _advance(self, s, u, L, frozen, prep, pipelined=False):
         t_busy = time.perf_counter()
