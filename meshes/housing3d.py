@@ -42,14 +42,6 @@ def build(*, size=2.5e-3, gate_width=0.01, tab_length=0.003):
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--size", type=float, default=2.5e-3)
-    ap.add_argument("--out", default="housing3d.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(3)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=2.5e-3, default_out="housing3d.msh", doc=__doc__, dim=3)

@@ -46,14 +46,6 @@ def build(*, size=2.0e-3, Lx=0.08, Ly=0.08, h=2.0e-3, sprue_x=5.0e-3, sprue_radi
 
 
 if __name__ == "__main__":
-    import argparse
+    from moldfiber.mesh import script_main
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--size", type=float, default=2.0e-3)
-    ap.add_argument("--out", default="plate3d.msh")
-    a = ap.parse_args()
-    gmsh.initialize()
-    build(size=a.size)
-    gmsh.model.mesh.generate(3)
-    gmsh.write(a.out)
-    gmsh.finalize()
+    script_main(build, default_size=2.0e-3, default_out="plate3d.msh", doc=__doc__, dim=3)

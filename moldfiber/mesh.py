@@ -248,10 +248,11 @@ def _build(raw, thickness, src) -> CavityMesh:
                       gate_weights=gate_w, points=dict(raw["points"]), source=src)
 
 
-def script_main(build, *, default_size, default_out, doc=None, argv=None):
+def script_main(build, *, default_size, default_out, doc=None, argv=None, dim=2):
     """Command line of a mesh script: ``python meshes/X.py --size S --out X.msh``.
 
-    Calls ``build(size=S)`` in a fresh gmsh model, meshes in 2D and writes the file.
+    Calls ``build(size=S)`` in a fresh gmsh model, meshes in ``dim`` (2: midplane, 3: volume)
+    and writes the file.
     """
     import argparse
 
@@ -263,7 +264,7 @@ def script_main(build, *, default_size, default_out, doc=None, argv=None):
     gmsh.initialize()
     try:
         build(size=a.size)
-        gmsh.model.mesh.generate(2)
+        gmsh.model.mesh.generate(dim)
         gmsh.write(a.out)
     finally:
         gmsh.finalize()

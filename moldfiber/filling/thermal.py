@@ -119,16 +119,7 @@ def _h(tau, code, lt0, dlt, lh, s_lo, s_hi):
         return tau, 1.0
     if not tau > 0.0:
         return 0.0, 1.0
-    x = np.log(tau)
-    last = lh.size - 1
-    r = (x - lt0) / dlt
-    if r < 0.0:
-        return np.exp(lh[0] + s_lo * (x - lt0)), s_lo
-    if r >= last:
-        return np.exp(lh[last] + s_hi * (x - lt0 - last * dlt)), s_hi
-    i = int(r)
-    w = r - i
-    return np.exp(lh[i] * (1.0 - w) + lh[i + 1] * w), (lh[i + 1] - lh[i]) / dlt
+    return _h_log(np.log(tau), code, lt0, dlt, lh, s_lo, s_hi)
 
 
 @jit
