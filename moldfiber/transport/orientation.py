@@ -229,7 +229,7 @@ class OrientationTransport:
         W = np.empty_like(C)
         assemble_supg_cw(g.tri, g.grad, g.area, elem_active, pat.elem_pos, u, L, self.stiff_lumping, C, W)
         order = np.arange(g.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
-        return dict(filled=filled, mass=mass, solve_row=solve_row, u=u, L=L, C=C, W=W,
+        return dict(filled=filled, mass=mass, solve_row=solve_row, L=L, C=C, W=W,
                     order=np.asarray(order, dtype=np.int64))
 
     def _coupled(self, dt, prep, new, gate):
