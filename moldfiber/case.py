@@ -168,13 +168,15 @@ class PackingConfig:
     """Packing and holding after the fill (needs ``[thermal]``): ``pressure_profile``
     ``[[t_s, p_Pa], ...]`` at the gate, piecewise linear in the time since the end of fill, starting
     at 0 s (packing ends at its last time or when the gate freezes); ``steps`` over the profile;
-    ``gate_freeze_fraction`` (frozen share of the gate's gap that ends packing); the pvT data from
+    ``gate_freeze_fraction`` (frozen share of the gate's gap that ends packing); ``start_substeps``
+    (the first step split geometrically, :class:`moldfiber.filling.PackingSettings`); the pvT data from
     the preset's ``[pvt]`` table (two-domain Tait, :mod:`moldfiber.pvt`) unless given inline as
     ``pvt = {...}``. The velocity/pressure switchover is ``[process] switchover``."""
 
     pressure_profile: list | None = None
     steps: int = 50
     gate_freeze_fraction: float = 0.95
+    start_substeps: int = 5
     pvt: dict | None = None
 
 
@@ -293,7 +295,8 @@ def _thermal(case):
         try:
             prof = tuple(tuple(map(float, r)) for r in case.packing.pressure_profile)
             pk = PackingSettings(pressure_profile=prof, pvt=make_tait(pdata, psrc), steps=int(case.packing.steps),
-                                 gate_freeze_fraction=float(case.packing.gate_freeze_fraction))
+                                 gate_freeze_fraction=float(case.packing.gate_freeze_fraction),
+                                 start_substeps=int(case.packing.start_substeps))
         except (ValueError, TypeError) as exc:
             raise ValueError(f"case file {case.path}: [packing]: {exc}") from exc
     return proc, pk

@@ -49,12 +49,22 @@ class PackingSettings:
     gate_freeze_fraction : float
         Frozen share of the gap at the gate (thickness-weighted mean over the gate nodes) at which
         the gate counts as frozen.
+    start_substeps : int
+        The first step is split into ``start_substeps + 1`` geometric sub-steps
+        ``dt/2^m, dt/2^m, dt/2^(m-1), ..., dt/2`` (``m = start_substeps``; they add up to ``dt``, so
+        the later steps keep the uniform grid). The switch to the holding pressure is a jump: the
+        compression flow it starts decays over the pressure-diffusion time, far shorter than ``dt``,
+        and one backward-Euler step over it hands the orientation transport strains of up to ~80
+        in one step (21k thermal plate, ``cases/plate_thermal.toml``: 40M rate evaluations and 55
+        failed local solves in that 0.25 s step; with the default 5 the same 0.25 s take 4.6M and
+        none fail, the whole packing 9.5M against 45M). 0 turns it off.
     """
 
     pressure_profile: tuple
     pvt: Tait
     steps: int = 50
     gate_freeze_fraction: float = 0.95
+    start_substeps: int = 5
 
     def __post_init__(self):
         prof = np.asarray(self.pressure_profile, dtype=float)
@@ -64,8 +74,17 @@ class PackingSettings:
                              f"(s), a last time > 0 and pressures >= 0 (Pa); got {self.pressure_profile!r}")
         if int(self.steps) < 1:
             raise ValueError(f"packing steps must be >= 1, got {self.steps}")
+        if int(self.start_substeps) < 0:
+            raise ValueError(f"packing start_substeps must be >= 0, got {self.start_substeps}")
         if not 0 < self.gate_freeze_fraction <= 1:
             raise ValueError(f"packing gate_freeze_fraction must be in (0, 1], got {self.gate_freeze_fraction}")
+
+    def step_sizes(self):
+        """The time steps over the whole profile: the first one split geometrically, then uniform."""
+        dt = self.duration / int(self.steps)
+        m = int(self.start_substeps)
+        first = [dt / 2 ** m] + [dt / 2 ** j for j in range(m, 0, -1)] if m else [dt]
+        return np.array(first + [dt] * (int(self.steps) - 1))
 
     def holding_pressure(self, t):
         prof = np.asarray(self.pressure_profile, dtype=float)
@@ -115,7 +134,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     free = full.copy()
     free[gate] = False
     p = p0.copy()
-    dt = settings.duration / int(settings.steps)
+    dts = settings.step_sizes()
     dTdt = np.zeros_like(state.T)
     hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "mass_kg": [], "full_cavity_mass_kg": [],
             "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None,
@@ -130,9 +149,9 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     m_in = hist["mass0_kg"]
     from tqdm import tqdm
 
-    bar = tqdm(total=int(settings.steps), disable=not ctx.get("progress", False), desc="packing", unit="step")
-    while t_rel < settings.duration * (1 - 1e-12):
-        dt_k = min(dt, settings.duration - t_rel)
+    bar = tqdm(total=dts.size, disable=not ctx.get("progress", False), desc="packing", unit="step")
+    while k < dts.size and t_rel < settings.duration * (1 - 1e-12):
+        dt_k = min(dts[k], settings.duration - t_rel)
         p_h = settings.holding_pressure(t_rel + dt_k)
         C, E, molten = _gap_coefficients(state, pvt, p, dTdt)
         rhs = C / dt_k * p + E

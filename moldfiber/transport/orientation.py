@@ -55,6 +55,7 @@ class TransportStats:
     kinetics_steady_points: int = 0
     kinetics_dopri_steps: int = 0
     projections: int = 0
+    tiny_steps_skipped: int = 0
     time_advection_s: float = 0.0
     time_kinetics_s: float = 0.0
     extra: dict = field(default_factory=dict)
@@ -287,6 +288,18 @@ class OrientationTransport:
                               "cases are counted in the stats (unconverged_steps), not warned about",
                               RuntimeWarning, stacklevel=3)
 
+    def _negligible(self, dt, u, L):
+        """A step too short to change A: strain ``dt max|L|`` and Courant number ``dt max|u| max|grad N|``
+        below ``1e-6 tol`` (a fill's last step can be 1e-17 s long; solving it costs as many rate
+        evaluations as checking every node's residual: 0.13M on the 21k thermal plate)."""
+        if dt <= 0.0:
+            return True
+        g = getattr(self, "_grad_max", None)
+        if g is None:
+            g = self._grad_max = float(np.abs(self.geom.grad).max())
+        bound = max(float(np.abs(L).max(initial=0.0)), float(np.abs(u).max(initial=0.0)) * g)
+        return dt * bound < 1e-6 * self.tol
+
     def step(self, dt, u, L, filled, gate=None, potential=None, frozen=None, prepared=None):
         """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
 
@@ -303,6 +316,10 @@ class OrientationTransport:
         if new.any():
             self._initialize_new(new, u, gate)
         self.filled |= filled
+        if dt < 1e-6 and self._negligible(dt, u, L):
+            self.stats.steps += 1
+            self.stats.tiny_steps_skipped += 1
+            return
         if self.coupling == "implicit":
             prep = self.prepare(u, L, filled, gate, potential, frozen) if prepared is None else prepared
             if not np.array_equal(prep["filled"], self.filled):
