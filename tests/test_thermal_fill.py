@@ -216,3 +216,24 @@ def test_tait_derivatives_and_densities():
         assert t.expansivity(T, p) == pytest.approx(alp, rel=1e-4)
     with pytest.raises(ValueError, match="missing"):
         make_tait({"b5": 480.0}, "file.toml")
+
+
+def test_frozen_nodes_make_no_melt_when_the_holding_pressure_drops(strip, pbt):
+    """A node frozen through the gap stores no melt, so none flows out of it: when the holding pressure
+    drops while the strip freezes, the melt leaving through the gate is at most what the decompression of
+    the whole cavity releases, ``kappa V dp`` (the cooling melt's contraction only draws more in)."""
+    proc = ThermalProcess(material=MAT, melt_temperature=533.15, mold_temperature=353.15)
+    tait = make_tait(PBT["pvt"])
+    p_hi, p_lo = 4e7, 5e6
+    pk = PackingSettings(pressure_profile=((0.0, p_hi), (1.5, p_hi), (2.0, p_lo), (4.0, p_lo)), pvt=tait,
+                         steps=40, gate_freeze_fraction=1.0)
+    res = fill(strip, pbt, flow_rate=4e-6, settings=FillSettings(layers=20, steps=50), thermal=proc, packing=pk)
+    h = res.packing
+    q = np.array(h["gate_flow_m3s"])
+    t = np.array(h["time_s"]) - res.fill_time_s
+    dt = np.diff(np.r_[0.0, t])
+    assert np.max(h["unbalanced_flow_m3s"]) <= 1e-9 * np.max(np.abs(q)), h["unbalanced_flow_m3s"]
+    volume = float(strip.nodal_volumes().sum())
+    kappa = float(tait.compressibility(533.15, p_lo))   # the largest of the melt's compressibilities here
+    out = float(np.sum(np.where(q < 0, -q * dt, 0.0)))
+    assert out <= kappa * volume * (p_hi - p_lo), (out, kappa * volume * (p_hi - p_lo))

@@ -10,7 +10,10 @@ conservation with ``(1/rho) d rho = kappa dp - alpha dT`` (the ``q . grad rho`` 
 over the molten layers (frozen layers neither flow nor take melt), with ``kappa``, ``alpha`` the
 compressibility and expansivity of the Tait model at the layer temperatures and the nodal pressure
 (lagged one step; the Tait model is evaluated at ``max(p, 0)``), ``K(S)`` the Hele-Shaw matrix
-at the thermal fluidity. Nodes frozen through the gap keep their pressure; molten pockets cut off
+at the thermal fluidity. Nodes frozen through the gap store no melt but stay unknowns of the flow
+(a vanishing storage keeps the system definite), so the triangles that still conduct there pass
+melt on and make none; only nodes no conducting triangle reaches keep their pressure (the step's
+``unbalanced_flow_m3s`` checks that they make no melt). Molten pockets cut off
 from the gate that would go into tension are held at 0 Pa (counted per step in
 ``zero_pressure_nodes``). Backward Euler in time, Picard on the fluidity; the energy equation takes
 each step's flow (:mod:`.energy`) and the orientation transport the step's kinematics
@@ -117,7 +120,8 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     """Run packing and holding from the end of fill (time ``t0``, pressure ``p0``, fluidity ``S``).
 
     ``ctx`` holds the fill's mesh operators (see :func:`moldfiber.filling.solver._fill`). Returns the
-    history dict: per step ``time_s``, ``gate_pressure_Pa``, ``gate_flow_m3s``, ``mass_kg`` (the melt in
+    history dict: per step ``time_s``, ``gate_pressure_Pa``, ``gate_flow_m3s``, ``unbalanced_flow_m3s``
+    (melt made or lost at nodes held at their pressure: round-off), ``mass_kg`` (the melt in
     the cavity: its mass at the end of fill ``mass0_kg`` plus what came in through the gate, at the
     Tait density of the melt temperature and the holding pressure), ``full_cavity_mass_kg`` (what the
     cavity would hold at its current temperatures and pressures), ``gate_frozen_fraction``,
@@ -137,7 +141,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     dts = settings.step_sizes()
     dTdt = np.zeros_like(state.T)
     hist = {"time_s": [], "gate_pressure_Pa": [], "gate_flow_m3s": [], "mass_kg": [], "full_cavity_mass_kg": [],
-            "gate_frozen_fraction": [], "zero_pressure_nodes": [], "gate_frozen_at_s": None,
+            "gate_frozen_fraction": [], "zero_pressure_nodes": [], "unbalanced_flow_m3s": [], "gate_frozen_at_s": None,
             "end_reason": "end of the holding profile"}
     t_rel, k = 0.0, 0
     dz = state.b[:, None] * state.width[None, :]
@@ -155,11 +159,21 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         p_h = settings.holding_pressure(t_rel + dt_k)
         C, E, molten = _gap_coefficients(state, pvt, p, dTdt)
         rhs = C / dt_k * p + E
-        solid = C <= 0.0          # frozen through the gap: no flow, no packing; the pressure stays
+        # A node frozen through the gap stores no melt (C = 0). Held at its last pressure it would feed
+        # its neighbours from nowhere through the triangles that still conduct (21k thermal plate: a
+        # 7.5 MPa drop of the holding pressure drew 2.4 cm^3 out through a 95 % frozen gate in
+        # 0.25 s), so it stays an unknown of the flow, with a vanishing storage that keeps the system
+        # definite; only nodes no conducting triangle reaches keep their pressure.
+        C_floor = 1e-9 * float(np.max(C, initial=0.0))
         p_prev = p
         zero = np.zeros(n, dtype=bool)
+        solid = None
         for it in range(ctx["picard_max"]):
             Kmat = asm.matrix(S)   # the matrix of this solve (its residual gives the gate flow)
+            if solid is None:
+                solid = np.abs(Kmat).sum(axis=1).A1 <= 0.0
+                C = np.where(solid, 0.0, np.maximum(C, C_floor))
+                rhs = C / dt_k * p + E
             M = Kmat + _diag(C / dt_k)
             p_new = _solve_nonnegative(M, rhs, p_prev, gate, p_h, solid, zero, lin)
             G = np.linalg.norm(np.einsum("ei...,eia->e...a", p_new[ctx["t_el"].T], ctx["grads"]), axis=1)
@@ -173,6 +187,11 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
                 break
         hist["zero_pressure_nodes"].append(int(zero.sum()))
         res = Kmat @ p + C / dt_k * (p - p_prev) - E     # nozzle inflow at the gate nodes
+        # melt made or lost at nodes held at a pressure other than the gate (0 up to round-off: the
+        # nodes frozen through the gap that keep theirs neither conduct nor store)
+        held = solid.copy()
+        held[gate] = False
+        hist["unbalanced_flow_m3s"].append(float(np.abs(res[held]).sum()))
         gate_in = np.zeros(n)
         gate_in[gate] = np.maximum(res[gate], 0.0)
         Q = float(res[gate].sum())
