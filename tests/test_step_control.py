@@ -2,8 +2,9 @@
 
 * Packing: the switch to the holding pressure is a jump, so the first packing step is split into
   geometric sub-steps that add up to the uniform step (the later step times stay on the uniform grid).
-* Transport: a step whose strain and Courant number are negligible (a fill's last step can be 1e-17 s
-  long) leaves A as it is without solving; a step of ordinary length is solved.
+* Fill: the last step is not the round-off of the one before (it was 1e-16 s long after a switchover).
+* Transport: a step whose strain and Courant number are negligible leaves A as it is without solving;
+  a step of ordinary length is solved.
 """
 
 import numpy as np
@@ -65,3 +66,24 @@ def test_negligible_transport_step_is_skipped(dt):
     # the gap-wise shear here reaches ~1e3 1/s: 1e-7 s is not negligible at tol 1e-4 (strain 1e-4 > 1e-10)
     tr.step(1e-7, u, L, filled, gate=gate)
     assert tr.stats.tiny_steps_skipped == 1 and tr.stats.rate_evaluations > r0
+
+
+@pytest.mark.parametrize("switchover", [1.0, 0.99])
+def test_fill_ends_without_a_vanishing_step(switchover):
+    """The fill's last step is not the round-off of the one before (a 1e-16 s step that costs a pressure
+    solve, the kinematics and a transport step: the disk under pressure control after a 99 % switchover
+    had one); the cavity is full and the mass exact to 1e-10."""
+    from pathlib import Path
+
+    from moldfiber.filling import FillSettings, fill
+    from moldfiber.mesh import load_mesh
+    from moldfiber.rheology import make_viscosity
+
+    cav = load_mesh(Path(__file__).resolve().parents[1] / "meshes" / "disk.py", params={"size": 2e-3})
+    dts = []
+    res = fill(cav, make_viscosity(dict(law="power_law", m=2.0e4, n=0.4)), flow_rate=2e-5, switchover=switchover,
+               settings=FillSettings(kinematics=False), callback=lambda s: dts.append(s.dt))
+    assert not res.short_shot and res.filled_fraction == pytest.approx(1.0, abs=1e-12)
+    assert min(dts) > 1e-6 * res.fill_time_s, sorted(dts)[:3]
+    assert res.max_mass_error < 1e-10
+    assert np.all(np.isfinite(res.fill_time)) and np.nanmax(res.fill_time) <= res.fill_time_s * (1 + 1e-12)

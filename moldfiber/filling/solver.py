@@ -198,6 +198,14 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
 
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
+        open_ = active & (f < 1.0)
+        left = float(np.dot(1.0 - f[open_], V[open_]))
+        if left <= 1e-12 * V_total:
+            # the round-off of the last step (1e-17 s of flow on the plates): full, not one more step
+            res.max_mass_error = max(res.max_mass_error, left / max(injected, 1e-300))
+            fill_time[open_ & np.isnan(fill_time)] = t
+            f = np.where(open_, 1.0, f)
+            break
         if not mode_p and injected >= switchover * V_total and res.gate_pressure_Pa:
             mode_p, p_set = True, res.gate_pressure_Pa[-1]
             logger.info("switchover to pressure control at %.4g Pa, t = %.4g s", p_set, t)

@@ -290,8 +290,9 @@ class OrientationTransport:
 
     def _negligible(self, dt, u, L):
         """A step too short to change A: strain ``dt max|L|`` and Courant number ``dt max|u| max|grad N|``
-        below ``1e-6 tol`` (a fill's last step can be 1e-17 s long; solving it costs as many rate
-        evaluations as checking every node's residual: 0.13M on the 21k thermal plate)."""
+        below ``1e-6 tol`` (a step of round-off length, as fills ended with before the fill loop
+        stopped at a round-off remainder, costs as many rate evaluations as checking every node's
+        residual: 0.13M on the 21k thermal plate)."""
         if dt <= 0.0:
             return True
         g = getattr(self, "_grad_max", None)
