@@ -158,7 +158,6 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         dt_k = min(dts[k], settings.duration - t_rel)
         p_h = settings.holding_pressure(t_rel + dt_k)
         C, E, molten = _gap_coefficients(state, pvt, p, dTdt)
-        rhs = C / dt_k * p + E
         # A node frozen through the gap stores no melt (C = 0). Held at its last pressure it would feed
         # its neighbours from nowhere through the triangles that still conduct (21k thermal plate: a
         # 7.5 MPa drop of the holding pressure drew 2.4 cm^3 out through a 95 % frozen gate in
