@@ -37,7 +37,10 @@ the principal frame, jumps at repeated eigenvalues and the backward-Euler
 equation has no solution), the node takes the exact flow map of its
 kinetics over ``h_i`` from ``B_i`` (adaptive DOPRI5), continuous in
 ``B_i``; such fallbacks are counted. Should that fail too (its step
-limit), 64 backward-Euler sub-steps of ``h_i / 64``; and should those fail,
+limit, ``20000 + 1000 gamma h_i`` steps up to 1e5, where a smooth rate needs
+about ``gamma h_i / 0.05``: a tighter limit of ``1000 + 80 gamma h_i`` made
+pARD + linear closure fail 6 local solves on the small disk of
+``tests/test_transport_stability.py``), 64 backward-Euler sub-steps of ``h_i / 64``; and should those fail,
 the node-layer keeps ``B_i`` (advection only) and is counted as failed. Next to such jumps (and at the
 singular corners of recovered velocity gradients) a few node-layers can
 oscillate between sweeps; after ``max_visits`` solves in a step a node-layer
@@ -260,9 +263,12 @@ def _flow_map(x, fx, h, L, P, closure, flowdep, work, kst, y, stats):
         for j in range(3):
             lmax = max(lmax, abs(L[i, j]))
     dt = min(h, 0.05 / lmax) if lmax > 0.0 else h
+    # a smooth rate needs about strain / 0.05 steps; far more means the step size chatters at a jump
+    # of the rate (the pARD diffusion at repeated eigenvalues): give up, the caller sub-steps
+    n_max = min(100000, 20000 + int(1000.0 * lmax * h))
     for m in range(6):
         kst[0, m] = fx[m]
-    for n_step in range(100000):
+    for n_step in range(n_max):
         if t >= h:
             break
         if t + dt >= h:
