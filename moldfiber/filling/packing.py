@@ -59,8 +59,8 @@ class PackingSettings:
         compression flow it starts decays over the pressure-diffusion time, far shorter than ``dt``,
         and one backward-Euler step over it hands the orientation transport strains of up to ~80
         in one step (21k thermal plate, ``cases/plate_thermal.toml``: 40M rate evaluations and 55
-        failed local solves in that 0.25 s step; with the default 5 the same 0.25 s take 4.6M and
-        none fail, the whole packing 9.5M against 45M). 0 turns it off.
+        failed local solves in that 0.25 s step; with the default 5 the same 0.25 s take 6.8M and
+        13 fail, the whole packing 13.9M against 45M). 0 turns it off.
     """
 
     pressure_profile: tuple
