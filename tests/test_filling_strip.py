@@ -78,6 +78,19 @@ def test_strip_gate_pressure_and_front(law, structured, front_tol):
     assert not res.short_shot and res.filled_fraction == pytest.approx(1.0)
 
 
+@pytest.mark.xfail(strict=True, reason="known limitation: on a Delaunay strip the shear-thinning (n = 0.4) gate "
+                   "pressure is 0.2-0.8 % low far from the gate and 1.6 % low once (front 12 elements out), the "
+                   "Newtonian one within 0.4 %: probably the fluidity S(G) ~ G^1.5 of triangles with scattered "
+                   "P1 gradients averaging high (not verified)")
+def test_delaunay_power_law_strip_gate_pressure_within_1_percent_beyond_6_elements():
+    cav, res, rows = run_strip(POWER, structured=False)
+    t, p = rows[:, 0], rows[:, 1]
+    x_f = Q * t / (W * H)
+    far = x_f >= 6 * SIZE
+    err = np.abs(p[far] / (slit_gradient(POWER, Q / W) * x_f[far]) - 1)
+    assert err.max() < 0.01, f"max relative error {err.max():.2e}"
+
+
 def test_strip_final_gate_pressure_is_the_closed_form():
     _, res, _ = run_strip(dict(law="newtonian", mu=500.0))
     # DESIGN.md: 100 x 10 x 2 mm, 500 Pa s, 1e-6 m^3/s -> fill 2.0 s, 7.50 MPa at the end
