@@ -65,7 +65,7 @@ def _duct(side_walls, method):
     return dp, duct_pressure_drop(1.0e-6, length=L, W=W, H=H, mu=mu, side_walls=side_walls), sol
 
 
-@pytest.mark.parametrize("method", ["minres", "direct"])
+@pytest.mark.parametrize("method", ["gmres", "minres", "direct"])
 def test_duct_pressure_drop_with_and_without_side_walls(method):
     dp_walls, ref_walls, sol = _duct(True, method)
     assert ref_walls == pytest.approx(8.58e6, rel=1e-3)
@@ -73,8 +73,8 @@ def test_duct_pressure_drop_with_and_without_side_walls(method):
     dp_slip, ref_slip, _ = _duct(False, method)
     assert ref_slip == pytest.approx(7.50e6, rel=1e-12)
     assert abs(dp_slip / ref_slip - 1) < 1e-4, f"{method}: {dp_slip:.4g} Pa vs {ref_slip:.4g} Pa"
-    if method == "minres":  # the block preconditioner keeps MINRES short
-        assert sol.iterations < 400
+    if method != "direct":  # the block preconditioners keep the Krylov solvers short
+        assert sol.iterations < (100 if method == "gmres" else 400), f"{method}: {sol.iterations} iterations"
 
 
 def test_bad_input_is_named():

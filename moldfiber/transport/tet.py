@@ -63,10 +63,13 @@ class TetTransport:
         tau = 1.0 / np.maximum(np.abs(ug).sum(axis=1), 1e-300)
         adv = np.einsum("ei,ieab->eab", ug, A[t])  # u . grad A per element (E, 3, 3)
         w = vol[:, None] * (0.25 + tau[:, None] * ug)  # (E, 4)
-        res = np.zeros_like(A)
-        for i in range(4):
-            np.add.at(res, t[i], w[:, i, None, None] * adv)
-        return res
+        flat = adv.reshape(-1, 9)
+        res = np.zeros((self.n, 9))
+        for i in range(4):  # bincount per component: np.add.at was a third of the transport's time
+            wi = w[:, i]
+            for c in range(9):
+                res[:, c] += np.bincount(t[i], weights=wi * flat[:, c], minlength=self.n)
+        return res.reshape(self.n, 3, 3)
 
     def _advect(self, dt, u, gate):
         act = self.filled[self.t].all(axis=0)

@@ -11,6 +11,8 @@ the contract
 * optional boundary group ``vent``: always open to the air (the rest of the
   boundary is wall; the walls the melt has not reached yet are open too, see
   :mod:`.fill`);
+* optional boundary group ``symmetry``: planes of symmetry, free slip (``u.n = 0``)
+  for good;
 * physical points: named probes (a mesh node sits on each).
 
 A 2D section is drawn in gmsh's x-y plane and read as the part's x-z plane
@@ -26,7 +28,7 @@ from skfem import MeshTet, MeshTri
 
 __all__ = ["StokesCavity", "load_volume_mesh", "cavity_from_arrays"]
 
-GATE, VENT = "gate", "vent"
+GATE, VENT, SYMMETRY = "gate", "vent", "symmetry"
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -39,8 +41,8 @@ class StokesCavity:
         Coordinates in m.
     axes : tuple of int
         The part's axes of the mesh coordinates: ``(0, 2)`` for an x-z section, ``(0, 1, 2)`` in 3D.
-    gate_facets, vent_facets : int arrays
-        Boundary facets (indices into ``mesh.facets``) of the gate and of the vents.
+    gate_facets, vent_facets, symmetry_facets : int arrays
+        Boundary facets (indices into ``mesh.facets``) of the gate, the vents and the symmetry planes.
     region : int array (E,)
         Region index of every element into ``region_names``.
     points : dict name -> node index
@@ -56,6 +58,7 @@ class StokesCavity:
     region_names: tuple
     points: dict = field(default_factory=dict)
     source: str = ""
+    symmetry_facets: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
     def dim(self):
@@ -81,10 +84,10 @@ class StokesCavity:
 
 
 def cavity_from_arrays(points, cells, *, gate, vent=None, region=None, region_names=("cavity",), probes=None,
-                       axes=None, source="arrays"):
+                       axes=None, source="arrays", symmetry=None):
     """Build a :class:`StokesCavity` from node coordinates (d, N), cells (d+1, E) and facet node lists.
 
-    ``gate`` and ``vent`` are (d, F) arrays of facet vertex indices (any order).
+    ``gate``, ``vent`` and ``symmetry`` are (d, F) arrays of facet vertex indices (any order).
     """
     points = np.ascontiguousarray(points, dtype=float)
     cells = np.ascontiguousarray(cells, dtype=np.int64)
@@ -93,9 +96,14 @@ def cavity_from_arrays(points, cells, *, gate, vent=None, region=None, region_na
     axes = tuple(axes) if axes is not None else ((0, 2) if dim == 2 else (0, 1, 2))
     gf = _facet_index(mesh, gate, GATE, source)
     vf = _facet_index(mesh, vent, VENT, source) if vent is not None and len(np.asarray(vent).T) else np.zeros(0, int)
+    sf = (_facet_index(mesh, symmetry, SYMMETRY, source) if symmetry is not None and len(np.asarray(symmetry).T)
+          else np.zeros(0, int))
+    if np.intersect1d(gf, sf).size:
+        raise ValueError(f"{source}: the groups {GATE!r} and {SYMMETRY!r} share facets")
     region = np.zeros(mesh.t.shape[1], dtype=int) if region is None else np.asarray(region)
     return StokesCavity(mesh=mesh, axes=axes, gate_facets=gf, vent_facets=vf, region=region,
-                        region_names=tuple(region_names), points=dict(probes or {}), source=source)
+                        region_names=tuple(region_names), points=dict(probes or {}), source=source,
+                        symmetry_facets=sf)
 
 
 def _facet_index(mesh, nodes, name, source):
@@ -162,7 +170,7 @@ def _extract(gmsh, dim, src):
     xyz = coords.reshape(-1, 3).T
     cell_type, facet_type = (2, 1) if dim == 2 else (4, 2)
     cells, region, names = [], [], []
-    gate = vent = None
+    gate = vent = sym = None
     probes = {}
     for d, ptag in gmsh.model.getPhysicalGroups():
         name = gmsh.model.getPhysicalName(d, ptag)
@@ -176,15 +184,17 @@ def _extract(gmsh, dim, src):
                         cells.append(c)
                         region.append(np.full(c.shape[1], len(names)))
             names.append(name)
-        elif d == dim - 1 and name in (GATE, VENT):
+        elif d == dim - 1 and name in (GATE, VENT, SYMMETRY):
             fl = []
             for e in ents:
                 types, _, conn = gmsh.model.mesh.getElements(d, e)
                 fl += [index[c.astype(np.int64)].reshape(-1, dim).T for ty, c in zip(types, conn) if ty == facet_type]
             if name == GATE:
                 gate = np.concatenate(fl, axis=1)
-            else:
+            elif name == VENT:
                 vent = np.concatenate(fl, axis=1)
+            else:
+                sym = np.concatenate(fl, axis=1)
         elif d == 0:
             nt, _ = gmsh.model.mesh.getNodesForPhysicalGroup(0, ptag)
             probes[name] = int(index[int(nt[0])])
@@ -204,4 +214,5 @@ def _extract(gmsh, dim, src):
         cells[1:, neg] = cells[1:, neg][::-1]
     probes = {k: int(renum[v]) for k, v in probes.items() if renum[v] >= 0}
     return cavity_from_arrays(pts, cells, gate=renum[gate], vent=None if vent is None else renum[vent],
-                              region=np.concatenate(region), region_names=names, probes=probes, source=src)
+                              region=np.concatenate(region), region_names=names, probes=probes, source=src,
+                              symmetry=None if sym is None else renum[sym])

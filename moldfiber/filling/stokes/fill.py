@@ -1,7 +1,19 @@
-"""Stokes filling on a fixed mesh: two phases, control-volume fill fraction, exact mass balance.
+"""Stokes filling on a fixed mesh: control-volume fill fraction, exact mass balance.
 
-The whole cavity is solved every step; melt and air are one generalized-Newtonian
-fluid whose viscosity at a quadrature point is ``eta_melt(gamma_dot) (phi + (1 - phi) r)``,
+Two ways to treat the unfilled part (``StokesSettings.domain``):
+
+* ``"melt"`` (3D default): Stokes is solved on the melt only, the elements with a full
+  vertex (and those at the gate), a band one element wide around the full nodes.
+  The open (not full) nodes are a free surface at ``p = 0``, as the Hele-Shaw front
+  has it: their pressure dofs and continuity rows are dropped, the band's outer
+  facets are traction-free, the velocity dofs outside the band are zero. Every
+  element of a full node is in the band, so continuity holds against the P1 test
+  function of every full node, and the pairwise fluxes below balance there exactly
+  as on the whole cavity. The system starts tiny and has no air/melt viscosity
+  contrast, which is what made the iterative solvers stall. Walls are no-slip where
+  all their vertices are full, free-slip (penalty on ``u.n``) before.
+* ``"cavity"`` (section default): the whole cavity is solved every step; melt and air are one generalized-Newtonian
+  fluid whose viscosity at a quadrature point is ``eta_melt(gamma_dot) (phi + (1 - phi) r)``,
 ``phi`` the P1 interpolant of the nodal fill fraction and ``r`` the air/melt
 viscosity ratio (``StokesSettings.air_ratio``). The air leaves the cavity through
 the walls the melt has not reached: a wall facet is no-slip once all its
@@ -37,7 +49,9 @@ from .flow import SlipPenalty, StokesSystem, picard
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["StokesSettings", "StokesStep", "StokesFillResult", "stokes_fill"]
+__all__ = ["StokesSettings", "StokesStep", "StokesFillResult", "stokes_fill", "DOMAINS"]
+
+DOMAINS = ("auto", "melt", "cavity")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,6 +79,10 @@ class StokesSettings:
     slip_penalty : float
         Penalty of the free-slip condition on the walls the melt has not reached, relative to
         ``eta / h`` of the wall element.
+    domain : {"auto", "melt", "cavity"}
+        Solve the melt and a one-element band (``"melt"``) or the whole cavity with an air
+        phase (``"cavity"``); ``"auto"``: melt in 3D, cavity on sections (where the fountain
+        flow was validated against the two-phase solution).
     """
 
     steps: int = 50
@@ -77,6 +95,7 @@ class StokesSettings:
     solver_tol: float = 1.0e-6
     max_steps: int = 100000
     slip_penalty: float = 1.0e3
+    domain: str = "auto"
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -149,6 +168,23 @@ class _Geometry:
         self.walls = np.setdiff1d(bf, cav.gate_facets)  # vents included: they close once full
         self.vents = cav.vent_facets if cav.vent_facets.size else auto_vents(cav, self.walls)
         self.is_vent = np.isin(self.walls, self.vents)
+        # symmetry planes slip for good: u.n = 0 exactly on planes normal to an axis (a penalty would
+        # leak: 1e-3 of the velocity over a long thin strip's sides is 6 % of its flow), else by penalty
+        self.is_sym = np.isin(self.walls, cav.symmetry_facets)
+        self.sym_dofs = np.zeros(0, dtype=int)
+        if cav.symmetry_facets.size:
+            nrm = _facet_normals(m, cav.symmetry_facets)
+            axis = np.argmax(np.abs(nrm), axis=0)
+            exact = np.abs(nrm[axis, np.arange(axis.size)]) > 1.0 - 1e-9
+            comp = np.arange(S.Nu) % d
+            for a in range(d):
+                sel = cav.symmetry_facets[exact & (axis == a)]
+                if sel.size:
+                    dofs = S.ub.get_dofs(facets=sel).all()
+                    self.sym_dofs = np.union1d(self.sym_dofs, dofs[comp[dofs] == a])
+            self.sym_exact = np.isin(self.walls, cav.symmetry_facets[exact])
+        else:
+            self.sym_exact = np.zeros(self.walls.size, dtype=bool)
         self.slip = SlipPenalty(m, S.ub, self.walls)
         fv = m.facets[:, self.walls]
         if d == 2:
@@ -159,7 +195,8 @@ class _Geometry:
         self.wall_el = m.f2t[0, self.walls]
         # the plug inflow profile: 1 on the gate, 0 on its rim (the dofs shared with walls)
         gate = S.ub.get_dofs(facets=cav.gate_facets).all()
-        wall = S.ub.get_dofs(facets=self.walls).all() if self.walls.size else np.zeros(0, int)
+        rim = self.walls[~self.is_sym]  # a symmetry plane cuts the gate, it is not its rim
+        wall = S.ub.get_dofs(facets=rim).all() if rim.size else np.zeros(0, int)
         self.gate_dofs = gate
         psi = np.zeros(S.Nu)
         psi[np.setdiff1d(gate, wall)] = 1.0
@@ -177,6 +214,14 @@ class _Geometry:
         # lumped P1 projection of grad u: shape values at the quadrature points
         self.Nq = np.stack([np.asarray(S.pb.basis[k][0]) for k in range(nv)])  # (nv, E, nqp)
         self.dx = np.asarray(S.ub.dx)
+        self.element_dofs = S.ub.element_dofs
+        self.Nu = S.Nu
+
+    def in_band(self, act):
+        """Velocity dofs of the active elements ``act`` (E,) bool: (Nu,) bool."""
+        out = np.zeros(self.Nu, dtype=bool)
+        out[self.element_dofs[:, act].ravel()] = True
+        return out
 
 
 def auto_vents(cav, walls, share=0.02):
@@ -193,14 +238,25 @@ def auto_vents(cav, walls, share=0.02):
     return walls[d_f >= (1.0 - share) * d_f.max()]
 
 
-def _inward_normal(m, facets):
+def _facet_normals(m, facets):
+    """Unit normals (d, F) of facets (either sign)."""
+    n = _facet_cross(m, facets)
+    return n / np.linalg.norm(n, axis=0)
+
+
+def _facet_cross(m, facets):
     p = m.p
     f = m.facets[:, facets]
     if m.dim() == 2:
         e = p[:, f[1]] - p[:, f[0]]
-        n = np.stack([e[1], -e[0]])
-    else:
-        n = np.cross((p[:, f[1]] - p[:, f[0]]).T, (p[:, f[2]] - p[:, f[0]]).T).T
+        return np.stack([e[1], -e[0]])
+    return np.cross((p[:, f[1]] - p[:, f[0]]).T, (p[:, f[2]] - p[:, f[0]]).T).T
+
+
+def _inward_normal(m, facets):
+    p = m.p
+    f = m.facets[:, facets]
+    n = _facet_cross(m, facets)
     el = m.f2t[0, facets]
     inward = p[:, m.t[:, el]].mean(axis=1) - p[:, f].mean(axis=1)
     n = n * np.sign(np.sum(n * inward, axis=0))
@@ -229,7 +285,7 @@ def melt_inflow(geo, t, u_int, full, gate_nodes):
 def nodal_kinematics(geo, S, cav, u, f):
     """Nodal velocity (n, 3) and lumped-projected velocity gradient (n, 3, 3) in the part's frame."""
     d, n, t = cav.dim, cav.n_nodes, cav.mesh.t
-    du = S.ub.interpolate(u).grad  # (d, d, E, nqp)
+    du = S.velocity_gradient(u)  # (d, d, E, nqp)
     wet_el = np.all(f[t] > 0, axis=0)
     w = geo.dx * np.where(wet_el, 1.0, 1e-9)[:, None]
     Lsum = np.zeros((n, d, d))
@@ -270,6 +326,9 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     if not (np.isfinite(flow_rate) and flow_rate > 0):
         raise ValueError(f"flow rate must be positive (m^3/s, or m^2/s for a section), got {flow_rate}")
     st = settings
+    if st.domain not in DOMAINS:
+        raise ValueError(f"unknown Stokes domain {st.domain!r}; valid: {', '.join(DOMAINS)}")
+    melt_only = st.domain == "melt" or (st.domain == "auto" and cav.dim == 3)
     wall0 = time.perf_counter()
     S = StokesSystem(cav.mesh)
     geo = _Geometry(cav, S)
@@ -284,37 +343,47 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     newtonian = viscosity.law == "newtonian"
     gmin = st.min_shear_rate
     injected, time_s, k = 0.0, 0.0, 0
-    u_prev, Q_last = None, None
+    u_prev, p_prev, Q_last = None, None, None
+    gate_el = np.any(np.isin(t, gate_nodes), axis=0)
     bar = tqdm(total=100.0, disable=not progress, unit="%", desc="stokes fill",
                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]")
     with threadpool_limits(limits=1, user_api="blas"):
         while np.any(f < 1.0) and k < st.max_steps:
             full = f >= 1.0
-            phi = np.clip(S.nodal_to_qp(f), 0.0, 1.0)
-            scale = phi + (1.0 - phi) * st.air_ratio
+            if melt_only:
+                act = gate_el | np.any(full[t], axis=0)
+                scale = np.repeat(act[:, None].astype(float), geo.dx.shape[1], axis=1)
+            else:
+                phi = np.clip(S.nodal_to_qp(f), 0.0, 1.0)
+                scale = phi + (1.0 - phi) * st.air_ratio
 
             def eta_of(g):
                 return viscosity.viscosity(np.maximum(g, gmin)) * scale
 
-            is_closed = np.all(full[m.facets[:, geo.walls]], axis=0)
+            is_closed = np.all(full[m.facets[:, geo.walls]], axis=0) & ~geo.is_sym
             closed = geo.walls[is_closed]
-            open_bc = np.any(geo.is_vent & ~is_closed)
+            open_bc = melt_only or np.any(geo.is_vent & ~is_closed)
             ts = time.perf_counter()
             if open_bc:
                 noslip = S.ub.get_dofs(facets=closed).all() if closed.size else np.zeros(0, int)
-                D = np.union1d(geo.gate_dofs, noslip)
+                D = np.union1d(np.union1d(geo.gate_dofs, noslip), geo.sym_dofs)
                 # dry walls slip (u.n = 0 by a penalty ~ 1e3 eta / h), open vents are traction-free
                 eta_w = viscosity.viscosity(np.array([max(gmin, 1.0)]))[0] * scale[geo.wall_el].mean(axis=1)
-                beta = np.where(is_closed | geo.is_vent, 0.0, st.slip_penalty * eta_w / geo.h_f)
-                kw = dict(dirichlet=D, values=geo.gate_values * flow_rate, method=st.linear_solver,
-                          rtol=st.solver_tol, extra=geo.slip(beta))
+                beta = np.where(is_closed | geo.is_vent | geo.sym_exact, 0.0, st.slip_penalty * eta_w / geo.h_f)
+                kw = dict(values=geo.gate_values * flow_rate, method=st.linear_solver, rtol=st.solver_tol,
+                          reuse_amg=True)
+                if melt_only:  # outside the band u = 0; the open nodes are at p = 0; vents are walls
+                    beta = np.where(is_closed | geo.sym_exact, 0.0, st.slip_penalty * eta_w / geo.h_f)
+                    D = np.union1d(D, np.flatnonzero(~geo.in_band(act)))
+                    kw.update(p_fixed=~full, x0=None if u_prev is None else (u_prev, p_prev))
+                kw.update(dirichlet=D, extra=geo.slip(beta))
                 sol = picard(S, eta_of, tol=st.picard_tol, max_iter=1 if newtonian else st.picard_max,
                              u0=u_prev, **kw)
                 res.n_solves += sol.info.get("picard", 1)
                 res.linear_iterations += sol.iterations
                 res.max_linear_residual = max(res.max_linear_residual, sol.info.get("residual", 0.0))
-                u_prev = sol.u
-                u_int = np.einsum("deq,eq->ed", np.asarray(S.ub.interpolate(sol.u)), geo.dx)
+                u_prev, p_prev = sol.u, sol.p
+                u_int = S.velocity_integral(sol.u)
                 Q_raw = melt_inflow(geo, t, u_int, full, gate_nodes)
                 Q = fr.inflow(Q_raw, ~full, flow_rate)
                 Q_last = Q

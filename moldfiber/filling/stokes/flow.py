@@ -10,18 +10,25 @@ the quadrature points; the generalized-Newtonian iteration (:func:`picard`)
 evaluates it from ``gamma_dot = sqrt(2 D:D)`` of the previous iterate.
 
 Linear solvers (``StokesSystem.solve(method=...)``): ``"direct"`` (SuperLU
-on the condensed saddle-point system; right for 2D sections) and
-``"minres"``: MINRES with the block-diagonal preconditioner
-``diag(AMG(A)^-1, (M_p/eta)^-1)``: one smoothed-aggregation V-cycle on the
-viscous block, the lumped viscosity-weighted pressure mass for the Schur
-complement (spectrally equivalent to it for Stokes), so the iteration count
-does not grow with the mesh.
+on the condensed saddle-point system; right for 2D sections and small 3D
+systems), ``"gmres"``: GMRES with the block upper-triangular preconditioner
+``[[A, -B^T], [0, -S]]^-1``, one smoothed-aggregation V-cycle on the viscous
+block ``A`` (near null space: the rigid motions) and one on the Schur
+approximation ``S = B diag(A)^-1 B^T``, and ``"minres"``: MINRES with the
+block-diagonal ``diag(AMG(A)^-1, S^-1 + (M_p/eta)^-1)``. The pressure mass
+alone (spectrally equivalent to the Schur complement on a fixed domain) is a
+poor Schur approximation in a thin cavity: there the smooth pressure modes see
+``B A^-1 B^T ~ (H^2 / 12 eta) Laplacian`` (Hele-Shaw), which ``B diag(A)^-1 B^T``
+follows (on the 2.5 mm housing, 33k unknowns: 437 GMRES iterations with the
+mass, 32 with ``B diag(A)^-1 B^T``).
 
 References
 ----------
 Taylor, Hood, Comput. Fluids 1 (1973) 73, doi:10.1016/0045-7930(73)90027-3.
 Elman, Silvester, Wathen, "Finite Elements and Fast Iterative Solvers", 2nd ed.,
 OUP 2014, ch. 4 (block preconditioning of Stokes), doi:10.1093/acprof:oso/9780199678792.001.0001.
+Vanek, Mandel, Brezina, Computing 56 (1996) 179 (smoothed aggregation, rigid-body near null space),
+doi:10.1007/BF02238511.
 """
 
 import logging
@@ -32,16 +39,19 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import (Basis, BilinearForm, ElementTetP1, ElementTetP2, ElementTriP1, ElementTriP2,
                    ElementVector, FacetBasis, LinearForm, MeshTet, MeshTri, asm)
-from skfem.helpers import ddot, div, dot, sym_grad
+from skfem.helpers import div, dot
+
+from ..._numba import jit
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["StokesSystem", "StokesSolution", "SlipPenalty", "picard", "SOLVERS"]
 
-SOLVERS = ("direct", "minres", "auto")
-# "auto" solves 3D systems below this many unknowns directly: the block-preconditioned MINRES
-# converges slowly on two-phase fills (air/melt viscosity 1e-3, slip penalties), see README
-DIRECT_LIMIT = 60000
+SOLVERS = ("direct", "gmres", "minres", "auto")
+# "auto" solves 3D systems of fewer condensed unknowns than this with SuperLU, larger ones with
+# GMRES + AMG (housing 2.5 mm, 14k tetrahedra, melt-only fill: 199 s of solves with SuperLU below 25k
+# unknowns, GMRES above; GMRES costs about N, SuperLU grows faster)
+DIRECT_LIMIT = 10000
 
 
 _QP_LIMIT = 2.0e7  # stored element-matrix entries above which the viscosity is taken per element
@@ -72,12 +82,32 @@ class _ViscousAssembler:
         self.scatter = _Scatter(dofs, ub.N)
 
     def __call__(self, eta):
-        """CSR matrix for viscosity ``eta`` (E, nqp) Pa s."""
+        """CSR matrix for viscosity ``eta`` (E, nqp) Pa s; elements at ``eta = 0`` are skipped."""
         if self.per_qp:
-            data = np.einsum("eq,qeij->eij", eta, self.K)
-        else:
-            data = self.K * eta.mean(axis=1)[:, None, None]
-        return self.scatter(data)
+            return self.scatter(np.einsum("eq,qeij->eij", eta, self.K))
+        eta_e = eta.mean(axis=1)
+        elems = np.flatnonzero(eta_e != 0.0)
+        sc = self.scatter
+        vals = scatter_scaled(sc.inv.reshape(eta_e.size, -1), self.K.reshape(eta_e.size, -1), eta_e, elems,
+                              sc.n_entries)
+        return sp.csr_matrix((vals, sc.indices, sc.indptr), shape=(sc.N, sc.N))
+
+
+@jit
+def scatter_scaled(inv, K, s, elems, n):
+    """``sum_e s_e K_e`` over ``elems`` into the ``n`` CSR entries ``inv`` (E, nloc^2) of each element."""
+    out = np.zeros(n)
+    for q in range(elems.size):
+        e = elems[q]
+        se = s[e]
+        for j in range(inv.shape[1]):
+            out[inv[e, j]] += K[e, j] * se
+    return out
+
+
+def scatter_scaled_numpy(inv, K, s, elems, n):
+    """Numpy twin of :func:`scatter_scaled`."""
+    return np.bincount(inv[elems].ravel(), weights=(K[elems] * s[elems, None]).ravel(), minlength=n)
 
 
 class _Scatter:
@@ -124,11 +154,6 @@ def _divergence(u, q, _):
     return div(u) * q
 
 
-@BilinearForm
-def _weighted_mass(p, q, w):
-    return p * q / w["eta"]
-
-
 class StokesSolution:
     """Velocity (P2 dofs), pressure (P1 dofs), solver statistics."""
 
@@ -161,11 +186,38 @@ class StokesSystem:
         self.vol = np.asarray(self.ub.dx.sum(axis=1))  # (E,) element measures, m^2 or m^3
         self.viscous = _ViscousAssembler(self.ub)
         self._amg = None
+        # the velocity is interpolated by stored P2 shape gradients and integrals (skfem's
+        # interpolate was half of a 3D fill step): scalar dofs (10, E), gradients (E, nqp, 10, d)
+        sb = self.ub.with_element(ElementTriP2() if self.dim == 2 else ElementTetP2())
+        nk = sb.element_dofs.shape[0]
+        self._sdofs = sb.element_dofs
+        self._sgrad = np.ascontiguousarray(np.stack([np.asarray(sb.basis[k][0].grad) for k in range(nk)])
+                                           .transpose(2, 3, 0, 1))
+        dx = np.asarray(self.ub.dx)
+        self._sint = np.stack([np.asarray(sb.basis[k][0]) * dx for k in range(nk)]).sum(axis=2)  # (10, E)
+        self._p1w = np.stack([np.asarray(self.pb.basis[k][0]) * dx for k in range(mesh.t.shape[0])])
 
     # ---------------------------------------------------------------- fields at quadrature points
+    def velocity_gradient(self, u):
+        """``du_i/dx_j`` (1/s) of velocity dofs ``u`` at the quadrature points, shape (dim, dim, E, nqp)."""
+        uk = np.asarray(u).reshape(-1, self.dim)[self._sdofs]  # (10, E, dim)
+        return np.einsum("kec,eqka->caeq", uk, self._sgrad, optimize=True)
+
+    def velocity_integral(self, u):
+        """The integral of the velocity over each element, (E, dim) m^4/s (3D)."""
+        uk = np.asarray(u).reshape(-1, self.dim)[self._sdofs]
+        return np.einsum("kec,ke->ec", uk, self._sint)
+
+    def lumped_weighted_mass(self, eta):
+        """Row sums of the P1 mass weighted by ``1 / eta`` (Np,); elements at ``eta = 0`` left out."""
+        w = np.where(eta > 0, 1.0 / np.where(eta > 0, eta, 1.0), 0.0)
+        t = self.mesh.t
+        return sum(np.bincount(t[k], weights=(self._p1w[k] * w).sum(axis=1), minlength=self.Np)
+                   for k in range(t.shape[0]))
+
     def shear_rate(self, u):
         """``sqrt(2 D:D)`` (1/s) of velocity dofs ``u`` at the quadrature points, shape (E, nqp)."""
-        du = self.ub.interpolate(u).grad  # (dim, dim, E, nqp)
+        du = self.velocity_gradient(u)  # (dim, dim, E, nqp)
         D = 0.5 * (du + du.transpose(1, 0, 2, 3))
         return np.sqrt(2.0 * np.einsum("ijeq,ijeq->eq", D, D))
 
@@ -180,7 +232,7 @@ class StokesSystem:
 
     # ---------------------------------------------------------------- solve
     def solve(self, eta, *, dirichlet, values, load=None, method="auto", rtol=1e-9, x0=None,
-              reuse_amg=False, pin_pressure=False, extra=None):
+              reuse_amg=False, pin_pressure=False, extra=None, p_fixed=None):
         """Solve the Stokes system for viscosity ``eta`` (E, nqp) Pa s.
 
         Parameters
@@ -191,23 +243,25 @@ class StokesSystem:
             Values of those dofs, m/s (other entries ignored).
         load : ndarray (Nu,), optional
             Traction load (:meth:`traction_load`).
-        method : {"direct", "minres", "auto"}
-            "auto": direct in 2D and below ``DIRECT_LIMIT`` unknowns, else MINRES + AMG.
+        method : {"direct", "gmres", "minres", "auto"}
+            "auto": direct in 2D and below ``DIRECT_LIMIT`` condensed unknowns, else GMRES + AMG.
         rtol : float
-            Relative residual of MINRES.
-        x0 : ndarray (Nu + Np,), optional
-            Warm start of MINRES.
+            Relative residual of the iterative solvers (of the diagonally scaled system).
+        x0 : tuple (u (Nu,), p (Np,)), optional
+            Warm start of the iterative solvers.
         reuse_amg : bool
-            Keep the AMG hierarchy of the previous solve (the viscosity changed a little).
+            Keep the AMG hierarchies of the previous solve when the free dofs are the same
+            (the viscosity changed a little: Picard iterations).
         pin_pressure : bool
             Hold the pressure at vertex 0 at zero (needed when every boundary is Dirichlet).
         extra : sparse matrix (Nu, Nu), optional
             Added to the viscous block (a :class:`SlipPenalty`).
+        p_fixed : bool array (Np,), optional
+            Pressure dofs held at zero (the open nodes of a melt-only fill: a free surface at
+            ``p = 0``); their continuity rows are dropped.
         """
         if method not in SOLVERS:
             raise ValueError(f"unknown Stokes solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
-        if method == "auto":  # SuperLU while it fits (2D sections, small 3D meshes), else MINRES + AMG
-            method = "direct" if self.dim == 2 or self.Nu + self.Np < DIRECT_LIMIT else "minres"
         t0 = time.perf_counter()
         A = self.viscous(eta)
         if extra is not None:
@@ -222,19 +276,25 @@ class StokesSystem:
         B_I = self.B[:, I]
         rhs_u = f[I] - A[I] @ xD
         rhs_p = self.B @ xD  # from -int q div(u_D + u_I) = 0
-        pkeep = np.arange(Np)
+        pkeep = np.arange(Np) if p_fixed is None else np.flatnonzero(~np.asarray(p_fixed, dtype=bool))
         if pin_pressure:
-            pkeep = pkeep[1:]
+            pkeep = pkeep[pkeep != 0]
+        if method == "auto":  # SuperLU while it is fast (2D sections, small 3D systems), else GMRES + AMG
+            method = "direct" if self.dim == 2 or I.size + pkeep.size < DIRECT_LIMIT else "gmres"
         B_I = B_I[pkeep]
         rhs_p = rhs_p[pkeep]
-        K = sp.bmat([[A_II, -B_I.T], [-B_I, None]], format="csc")
+        if pkeep.size:
+            K = sp.bmat([[A_II, -B_I.T], [-B_I, None]], format="csc")
+        else:  # no continuity row left (a melt-only fill before any node is full)
+            K = A_II.tocsc()
         b = np.concatenate([rhs_u, rhs_p])
         info = {"method": method, "unknowns": K.shape[0], "assembly_s": time.perf_counter() - t0}
+        y0 = None if x0 is None else np.concatenate([np.asarray(x0[0])[I], np.asarray(x0[1])[pkeep]])
         if method == "direct":
             x = spla.splu(K).solve(b)
             it = 1
         else:
-            x, it = self._minres(K, b, A_II, eta, I, pkeep, rtol, x0, reuse_amg, info)
+            x, it = self._krylov(method, K, b, A_II, B_I, eta, I, pkeep, rtol, y0, reuse_amg, info)
         u = xD.copy()
         u[I] = x[:I.size]
         p = np.zeros(Np)
@@ -243,33 +303,50 @@ class StokesSystem:
         info.setdefault("residual", 0.0)
         return StokesSolution(u, p, it, info)
 
-    def _minres(self, K, b, A_II, eta, I, pkeep, tol, x0, reuse_amg, info):
+    def _hierarchies(self, A_II, B_I, I, pkeep, reuse, info):
+        """AMG of the viscous block (rigid-motion near null space) and of ``B diag(A)^-1 B^T``."""
         import pyamg
 
         t0 = time.perf_counter()
-        n_u = I.size
-        if self._amg is None or not reuse_amg or self._amg[1] != n_u:
-            # near null space: the rigid translations of each velocity component (skfem interleaves them)
-            comp = I % self.dim
-            Bnull = np.zeros((I.size, self.dim))
-            Bnull[np.arange(I.size), comp] = 1.0
-            ml = pyamg.smoothed_aggregation_solver(A_II.tocsr(), B=Bnull, symmetry="symmetric", max_coarse=500)
-            self._amg = (ml, n_u)
-        ml = self._amg[0]
+        key = (I.size, pkeep.size, hash(I.tobytes()), hash(pkeep.tobytes()))
+        if self._amg is None or not reuse or self._amg[0] != key:
+            # coarse level by sparse LU: pyamg's default pseudo-inverse (an SVD of the coarse level, some
+            # thousand rows with six rigid modes) was half of a 3D fill's solve time
+            ml = pyamg.smoothed_aggregation_solver(A_II.tocsr(), B=_rigid_modes(self.ub.doflocs[:, I], I % self.dim),
+                                                   symmetry="symmetric", max_coarse=500, coarse_solver="splu")
+            mls = None
+            if pkeep.size:
+                Sp = (B_I @ sp.diags(1.0 / A_II.diagonal()) @ B_I.T).tocsr()
+                mls = pyamg.smoothed_aggregation_solver(Sp, symmetry="symmetric", max_coarse=500, coarse_solver="splu")
+            self._amg = (key, ml.aspreconditioner(cycle="V"), None if mls is None else mls.aspreconditioner(cycle="V"))
         info["amg_setup_s"] = time.perf_counter() - t0
-        Mw = asm(_weighted_mass, self.pb, eta=eta)
-        dinv = 1.0 / np.asarray(Mw.sum(axis=1)).ravel()[pkeep]
-        amg = ml.aspreconditioner(cycle="V")
-        n = K.shape[0]
-        # symmetric diagonal scaling: scipy's MINRES stops on ||r|| relative to ||K|| ||x||, which
-        # a penalty or a viscosity contrast would make meaningless; scaled, the true residual is checked
-        sc = np.concatenate([1.0 / np.sqrt(A_II.diagonal()), np.sqrt(dinv)])
+        return self._amg[1], self._amg[2]
+
+    def _krylov(self, method, K, b, A_II, B_I, eta, I, pkeep, tol, y0, reuse, info):
+        amg, amg_s = self._hierarchies(A_II, B_I, I, pkeep, reuse, info)
+        n_u, n = I.size, K.shape[0]
+        minv = 1.0 / self.lumped_weighted_mass(eta)[pkeep]
+        # symmetric diagonal scaling: the iterative solvers stop on a norm of the residual, which
+        # a penalty or a viscosity contrast would make meaningless unscaled; the true one is reported
+        sc = np.concatenate([1.0 / np.sqrt(A_II.diagonal()), np.sqrt(minv)])
         Ks = sp.diags(sc) @ K @ sp.diags(sc)
         bs = sc * b
+        Bt = B_I.T.tocsr()
 
-        def prec(r):  # P~ = S^-1 P S^-1
-            r = r / sc
-            return np.concatenate([amg.matvec(r[:n_u]), dinv * r[n_u:]]) / sc
+        if method == "gmres":
+            def prec(r):  # S^-1 [[A, -B^T], [0, -S]]^-1 S^-1 on the scaled system
+                r = r / sc
+                if not pkeep.size:
+                    return amg.matvec(r) / sc
+                zp = -amg_s.matvec(r[n_u:])
+                return np.concatenate([amg.matvec(r[:n_u] + Bt @ zp), zp]) / sc
+        else:
+            def prec(r):  # SPD block diagonal
+                r = r / sc
+                if not pkeep.size:
+                    return amg.matvec(r) / sc
+                rp = r[n_u:]
+                return np.concatenate([amg.matvec(r[:n_u]), amg_s.matvec(rp) + minv * rp]) / sc
 
         P = spla.LinearOperator((n, n), matvec=prec, dtype=float)
         count = [0]
@@ -277,16 +354,30 @@ class StokesSystem:
         def cb(_):
             count[0] += 1
 
-        y = None if x0 is None else x0 / sc
-        # scipy's MINRES stops on its own estimate (relative to ||K~|| ||y||), meaningful on the
-        # scaled system; the true scaled residual is reported (restarts did not lower it further)
-        y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
-        x = sc * y
+        y = None if y0 is None else y0 / sc
+        if method == "gmres":
+            y, flag = spla.gmres(Ks, bs, M=P, rtol=tol, x0=y, restart=200, maxiter=10, callback=cb,
+                                 callback_type="pr_norm")
+        else:
+            y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
         res = np.linalg.norm(bs - Ks @ y) / max(np.linalg.norm(bs), 1e-300)
         if flag != 0:
-            logger.debug("MINRES: no convergence in %d iterations (residual %.1e)", count[0], res)
+            logger.debug("%s: no convergence in %d iterations (residual %.1e)", method, count[0], res)
         info["residual"] = res
-        return x, count[0]
+        return sc * y, count[0]
+
+
+def _rigid_modes(X, comp):
+    """Rigid motions (translations, rotations) at vector dofs: positions X (d, n), components comp (n,)."""
+    d, n = X.shape
+    Xc = X - X.mean(axis=1, keepdims=True)
+    rot = [(0, 1)] if d == 2 else [(0, 1), (1, 2), (2, 0)]
+    Bn = np.zeros((n, d + len(rot)))
+    Bn[np.arange(n), comp] = 1.0
+    for k, (a, c) in enumerate(rot):  # rotation in the a-c plane: u_a = -x_c, u_c = x_a
+        Bn[comp == a, d + k] = -Xc[c, comp == a]
+        Bn[comp == c, d + k] = Xc[a, comp == c]
+    return Bn
 
 
 def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
@@ -306,20 +397,23 @@ def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
     u0 : ndarray (Nu,), optional
         Start iterate (else a solve at unit viscosity gives the start shear rate).
     **solve_kw
-        Passed to :meth:`StokesSystem.solve`.
+        Passed to :meth:`StokesSystem.solve`; an ``x0`` warm-starts the first solve, each later
+        one starts from the last iterate.
 
     Returns
     -------
     StokesSolution with ``info["picard"]`` the number of solves and ``info["eta_change"]``.
     """
     dx = np.asarray(system.ub.dx)
+    warm = solve_kw.pop("x0", None)
     if u0 is None:
-        sol = system.solve(np.ones_like(dx), **solve_kw)
+        sol = system.solve(np.ones_like(dx), x0=warm, **solve_kw)
         u0 = sol.u
     eta = eta_of(system.shear_rate(u0))
     total, change = 0, np.inf
     for k in range(1, max_iter + 1):
-        sol = system.solve(eta, **solve_kw)
+        sol = system.solve(eta, x0=warm, **solve_kw)
+        warm = (sol.u, sol.p)
         total += sol.iterations
         eta_new = eta_of(system.shear_rate(sol.u))
         change = float(np.sum(np.abs(eta_new - eta) * dx) / np.sum(eta * dx))
