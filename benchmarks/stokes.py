@@ -1,10 +1,11 @@
 """Cost of Stokes fills with orientation: seconds per step and per fill at three mesh sizes, scaling with unknowns.
 
-Run: ``python benchmarks/stokes.py`` (the section: about 2-4 min on 2 cores) and
-``python benchmarks/stokes.py --3d`` (the 3D plate with sprue at three sizes and, with
-``--housing``, one fill of the 40k-tetrahedron housing: tens of minutes). Options:
-``--sizes`` (section element sizes, m), ``--sizes3d``, ``--max-steps`` (3D: time only the
-first steps; a partial fill prints the filled fraction instead of a per-fill time), ``--out``.
+Run: ``python benchmarks/stokes.py`` (the section: about 2-4 min on 2 cores),
+``python benchmarks/stokes.py --3d`` (the 3D plate with sprue at three sizes) and
+``python benchmarks/stokes.py --no-section --housing`` (the housing at three sizes, the
+largest 40k tetrahedra: about 10 min in all on 2 cores). Options: ``--sizes`` (section element
+sizes, m), ``--sizes3d``, ``--housing-sizes``, ``--max-steps`` (3D: time only the first steps; a
+partial fill prints the filled fraction instead of a per-fill time), ``--out``.
 
 Prints, per mesh: nodes, elements, unknowns (P2 velocity + P1 pressure), steps, solves,
 linear iterations, seconds per step and per fill (flow / orientation / total), and the
@@ -65,6 +66,9 @@ def _print(rows, title):
         n = np.log([r["unknowns"] for r in rows])
         c = np.log([r["per_solve_s"] for r in rows])
         print(f"cost per solve ~ unknowns^{np.polyfit(n, c, 1)[0]:.2f}")
+        if all(r["complete"] for r in rows):
+            c = np.log([r["total_s"] for r in rows])
+            print(f"cost per fill ~ unknowns^{np.polyfit(n, c, 1)[0]:.2f}")
     if any(not r["complete"] for r in rows):
         print("* partial fill (--max-steps): the filled fraction reached; the early steps are short "
               "(growth-limited), so no per-fill figure is projected")
@@ -76,13 +80,15 @@ def main(argv=None):
     ap.add_argument("--3d", dest="three_d", action="store_true")
     ap.add_argument("--sizes3d", type=float, nargs="+", default=[5e-3, 4e-3, 3e-3])
     ap.add_argument("--housing", action="store_true")
+    ap.add_argument("--housing-sizes", type=float, nargs="+", default=[3.5e-3, 2.5e-3, 1.5e-3])
+    ap.add_argument("--no-section", action="store_true")
     ap.add_argument("--max-steps", type=int, default=100000)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "stokes.json"))
     a = ap.parse_args(argv)
     out = {"uptime_start": os.getloadavg()}
     rows = []
-    for size in a.sizes:
+    for size in [] if a.no_section else a.sizes:
         r = run_one("section.py", 2, dict(size=size, length=0.08, sprue_length=0.01), steps=a.steps,
                     flow_rate=Q / 0.08)
         r["steps_per_fill"] = r["steps"]
@@ -90,21 +96,28 @@ def main(argv=None):
         print(f"section size {size:g} m: {r['unknowns']} unknowns, {r['total_s']:.1f} s "
               f"(flow {r['flow_s']:.1f}, orientation {r['orientation_s']:.1f}), load {r['load_average'][0]:.1f}",
               flush=True)
-    _print(rows, "2D section of the plate with its sprue (x-z, plane strain), fill with orientation")
-    out["section"] = rows
+    if rows:
+        _print(rows, "2D section of the plate with its sprue (x-z, plane strain), fill with orientation")
+        out["section"] = rows
     if a.three_d:
         rows3 = []
         for size in a.sizes3d:
             r = run_one("plate3d.py", 3, dict(size=size), steps=a.steps, max_steps=a.max_steps, flow_rate=Q)
             r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
             rows3.append(r)
-        _print(rows3, "3D plate with sprue (tetrahedra, solver auto: SuperLU below 60k unknowns), fill with orientation")
+        _print(rows3, "3D plate with sprue (tetrahedra, melt-only, SuperLU below 10k unknowns, GMRES + AMG above), fill with orientation")
         out["plate3d"] = rows3
     if a.housing:
-        r = run_one("housing3d.py", 3, dict(size=1.5e-3), steps=40, max_steps=a.max_steps, flow_rate=Q)
-        r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
-        _print([r], "3D housing (40k tetrahedra), fill with orientation")
-        out["housing3d"] = r
+        rows_h = []
+        for size in a.housing_sizes:
+            r = run_one("housing3d.py", 3, dict(size=size), steps=40, max_steps=a.max_steps, flow_rate=Q)
+            r["steps_per_fill"] = r["steps"] if r["complete"] else int(round(r["steps"] / max(r["filled_fraction"], 1e-9)))
+            rows_h.append(r)
+            print(f"housing size {size:g} m: {r['elements']} tetrahedra, {r['unknowns']} unknowns, {r['total_s']:.1f} s "
+                  f"(flow {r['flow_s']:.1f}, orientation {r['orientation_s']:.1f}), load {r['load_average'][0]:.1f}",
+                  flush=True)
+        _print(rows_h, "3D housing (melt-only Stokes, GMRES + AMG above 10k unknowns), fill with orientation")
+        out["housing3d"] = rows_h
     path = Path(a.out)
     path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(f"\nwrote {path}")

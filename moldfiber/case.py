@@ -105,14 +105,17 @@ class NumericsConfig:
 class StokesConfig:
     """Stokes solvers only: ``width`` (m) of the part a section stands for (its flow is
     ``flow_rate / width`` per unit width); ``air_ratio``: air/melt viscosity; ``linear_solver``:
-    ``auto`` (direct in 2D, MINRES + AMG in 3D), ``direct`` or ``minres``; ``picard_tol``,
-    ``picard_max``: the generalized-Newtonian iteration per step (relative viscosity change)."""
+    ``auto`` (direct in 2D and for small 3D systems, GMRES + AMG above), ``direct``, ``gmres`` or
+    ``minres``; ``picard_tol``, ``picard_max``: the generalized-Newtonian iteration per step (relative
+    viscosity change); ``domain``: ``auto`` (melt-only in 3D, two phases on a section), ``melt``
+    (the melt and a one-element band, the open nodes at p = 0) or ``cavity`` (melt and air)."""
 
     width: float | None = None
     air_ratio: float = 1.0e-3
     linear_solver: str = "auto"
     picard_tol: float = 1.0e-3
     picard_max: int = 20
+    domain: str = "auto"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -243,6 +246,11 @@ def load_case(path) -> Case:
     solver = parts.get("numerics", NumericsConfig()).solver
     if solver not in SOLVERS:
         raise ValueError(f"case file {path}: unknown [numerics] solver {solver!r}; valid solvers: {', '.join(SOLVERS)}")
+    from .filling.stokes.fill import DOMAINS
+
+    domain = parts.get("stokes", StokesConfig()).domain
+    if domain not in DOMAINS:
+        raise ValueError(f"case file {path}: unknown [stokes] domain {domain!r}; valid: {', '.join(DOMAINS)}")
     if solver != "hele_shaw" and ("thermal" in parts or "packing" in parts):
         raise ValueError(f"case file {path}: [thermal] and [packing] need [numerics] solver = \"hele_shaw\" "
                          f"(the Stokes solvers are isothermal), got {solver!r}")

@@ -115,7 +115,8 @@ def run_stokes_case(case, out, *, viscosity, orientation_params=None, inlet=None
     cav = load_volume_mesh(case.mesh.file, dim=dim, params=case.mesh.params)
     q = pr.flow_rate / st.width if dim == 2 else pr.flow_rate
     settings = StokesSettings(steps=nm.steps, growth=nm.growth, linear_solver=st.linear_solver,
-                              picard_tol=st.picard_tol, picard_max=st.picard_max, air_ratio=st.air_ratio)
+                              picard_tol=st.picard_tol, picard_max=st.picard_max, air_ratio=st.air_ratio,
+                              domain=st.domain)
     frames = _Frames(out, cav, case.output.frames)
     ori = None
     if case.orientation is not None:
