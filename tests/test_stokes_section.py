@@ -6,15 +6,22 @@ pARD-RSC model of PBT-GF30 from an isotropic inlet. Away from the gate and
 the front (x = 12 mm, 6 gaps from both) the flow is the same parabola, and the
 orientation of the shell agrees; the core and the skin are where the 3D
 kinematics differ (gate entrance, fountain flow).
+
+The same against a thin plate in 3D (tetrahedra, the melt-only fill): a
+film-gated slab of the same length and gap, one element wide between two
+symmetry planes (free slip: a strip of an infinitely wide plate), 1e-4 m^2/s
+per width; the 3D transport (P1 nodes, 9 across the gap) must give the
+Hele-Shaw shell orientation (20 layers).
 """
 
 import numpy as np
 import pytest
+from skfem import MeshTet
 
 from moldfiber.filling import FillSettings, fill, layer_positions
-from moldfiber.filling.stokes.cavity import load_volume_mesh
+from moldfiber.filling.stokes.cavity import cavity_from_arrays, load_volume_mesh
 from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.filling.stokes.orientation import SectionOrientation, through_thickness
+from moldfiber.filling.stokes.orientation import SectionOrientation, VolumeOrientation, through_thickness
 from moldfiber.mesh import load_mesh
 from moldfiber.rheology import make_viscosity
 from moldfiber.transport.run import OrientationRun
@@ -109,5 +116,84 @@ def test_orientation_agrees_away_from_gate_and_front(stokes, hele_shaw):
     d11 = np.abs(A_s[shell, 0, 0] - A_hi[shell, 0, 0])
     assert d11.max() < 0.03, f"shell A11 Stokes {A_s[shell, 0, 0]} vs Hele-Shaw {A_hi[shell, 0, 0]}"
     # both see a shell aligned with the flow and a less aligned core
+    core = np.abs(zc) < 0.1
+    assert np.all(A_s[shell, 0, 0] > A_s[core, 0, 0].max())
+
+
+HX, W3 = 5.0e-4, 5.0e-4  # 3D element length and slab width, m
+
+
+@pytest.fixture(scope="module")
+def stokes3d():
+    m = MeshTet.init_tensor(np.linspace(0, LENGTH, int(round(LENGTH / HX)) + 1), np.array([0.0, W3]),
+                            np.linspace(-B, B, 9))
+    gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
+    sym = m.facets[:, m.facets_satisfying(lambda x: (x[1] < 1e-12) | (x[1] > W3 - 1e-12), boundaries_only=True)]
+    cav = cavity_from_arrays(m.p, m.t, gate=gate, symmetry=sym, source="slab")
+    steps = []
+    ori = VolumeOrientation(cav, **MODEL, then=steps.append)
+    res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q * W3,
+                      settings=StokesSettings(steps=40), callback=ori)
+    return cav, res, steps, ori
+
+
+def test_3d_mass_and_fill_time(stokes3d):
+    cav, res, _, _ = stokes3d
+    assert not res.short_shot and res.max_mass_error < 1e-12
+    assert res.fill_time_s == pytest.approx(LENGTH * 2 * B / Q, rel=1e-9)
+
+
+def test_3d_pressure_gradient_agrees(stokes3d, hele_shaw):
+    cs, _, ss, _ = stokes3d
+    ch, _, sh, _ = hele_shaw
+    for frac in (0.4, 0.8):
+        s = _at_fraction(ss, cs.nodal_volumes(), frac)
+        h = _at_fraction(sh, ch.nodal_volumes(), frac)
+        xs, _, zs = cs.mesh.p
+        xh = ch.mesh.p[0]
+        x_f = frac * LENGTH
+        sel_s = (np.abs(zs) < 0.3 * B) & (xs > 0.3 * x_f) & (xs < 0.7 * x_f)
+        sel_h = (xh > 0.3 * x_f) & (xh < 0.7 * x_f)
+        g_s = np.polyfit(xs[sel_s], s.pressure[sel_s], 1)[0]
+        g_h = np.polyfit(xh[sel_h], h.pressure[sel_h], 1)[0]
+        assert abs(g_s / g_h - 1) < 0.01, f"fill {frac}: dp/dx Stokes 3D {g_s:.4g}, Hele-Shaw {g_h:.4g} Pa/m"
+        assert g_h == pytest.approx(-12 * MU * Q / (2 * B) ** 3, rel=0.01)
+
+
+def test_3d_gapwise_velocity_profile_agrees(stokes3d, hele_shaw):
+    cs, _, ss, _ = stokes3d
+    ch, _, sh, _ = hele_shaw
+    s = _at_fraction(ss, cs.nodal_volumes(), 0.7)
+    h = _at_fraction(sh, ch.nodal_volumes(), 0.7)
+    x0 = 0.35 * LENGTH
+    xs, _, zs = cs.mesh.p
+    col = np.abs(xs - x0) < 0.6 * HX
+    assert np.max(np.abs(s.u[col, 0, 1])) < 1e-3 * np.max(s.u[col, 0, 0])  # nothing crosses the symmetry planes
+    xh, yh = ch.mesh.p
+    i = np.argmin(np.abs(xh - x0) + np.abs(yh - 0.5 * WIDTH))
+    zeta, _ = layer_positions(20)
+    zh = np.concatenate([[-1.0], zeta, [1.0]]) * B
+    u_h = np.interp(zs[col], zh, np.concatenate([[0.0], h.u[i, :, 0], [0.0]]))
+    err = np.max(np.abs(s.u[col, 0, 0] - u_h)) / u_h.max()
+    assert err < 0.02, f"u(z) Stokes 3D vs Hele-Shaw: {err:.3f} of the centre velocity"
+
+
+def test_3d_orientation_agrees_away_from_gate_and_front(stokes3d, hele_shaw):
+    cs, _, _, ori = stokes3d
+    ch, _, _, run = hele_shaw
+    x, _, z = cs.mesh.p
+    col = np.abs(x - X0) < 1e-9  # the nodes of the column at X0 (both symmetry planes), per level
+    zl = np.unique(z[col])
+    zc = zl / (2 * B)
+    A_s = np.stack([ori.A[col & (z == v)].mean(axis=0) for v in zl])
+    xh, yh = ch.mesh.p
+    i = np.argmin(np.abs(xh - X0) + np.abs(yh - 0.5 * WIDTH))
+    zeta, _ = layer_positions(20)
+    A_h = run.full_A()[i]
+    A11_h = np.interp(zc, 0.5 * zeta, A_h[:, 0, 0])
+    assert np.allclose(ori.A.trace(axis1=1, axis2=2), 1.0, atol=1e-8)
+    shell = (np.abs(zc) > 0.2) & (np.abs(zc) < 0.45)
+    d11 = np.abs(A_s[shell, 0, 0] - A11_h[shell])
+    assert d11.max() < 0.05, f"shell A11 Stokes 3D {A_s[shell, 0, 0]} vs Hele-Shaw {A11_h[shell]}"
     core = np.abs(zc) < 0.1
     assert np.all(A_s[shell, 0, 0] > A_s[core, 0, 0].max())

@@ -72,9 +72,9 @@ class StokesSettings:
         Generalized-Newtonian iteration per step (:func:`.flow.picard`: relative change of the
         viscosity), warm-started from the last step's velocity. On the plate section (Cross-WLF)
         1e-2 saved 40 % of the solves but moved the final gate pressure by 1.7 %; 1e-3 by < 0.1 %.
-    linear_solver : {"auto", "direct", "minres"}
+    linear_solver : {"auto", "direct", "gmres", "minres"}
     solver_tol : float
-        Relative residual of MINRES.
+        Relative residual of GMRES or MINRES.
     max_steps : int
     slip_penalty : float
         Penalty of the free-slip condition on the walls the melt has not reached, relative to
@@ -143,7 +143,7 @@ class StokesFillResult:
     wall_time_s: float = 0.0
     max_mass_error: float = 0.0
     max_pressure_Pa: float = 0.0
-    max_linear_residual: float = 0.0  # relative residual of the MINRES solves (0: direct)
+    max_linear_residual: float = 0.0  # relative residual of the GMRES or MINRES solves (0: direct)
 
 
 class _Geometry:
@@ -431,8 +431,8 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     res.wall_time_s = time.perf_counter() - wall0
     logger.info("stokes fill: %d steps, %d solves, %.2f s (solve %.2f s)", k, res.n_solves, res.wall_time_s,
                 res.solve_time_s)
-    if res.max_linear_residual > 1e-2:  # the scaled residual of MINRES (see flow.StokesSystem._minres)
-        logger.warning("MINRES reached a relative residual of %.1e only (asked %.1e)", res.max_linear_residual,
+    if res.max_linear_residual > 1e-2:  # the scaled residual of GMRES or MINRES (flow.StokesSystem._krylov)
+        logger.warning("the iterative solver reached a relative residual of %.1e only (asked %.1e)", res.max_linear_residual,
                        st.solver_tol)
     return res
 

@@ -42,6 +42,7 @@ from skfem import (Basis, BilinearForm, ElementTetP1, ElementTetP2, ElementTriP1
 from skfem.helpers import div, dot
 
 from ..._numba import jit
+from .krylov import hierarchies, krylov_solve
 
 logger = logging.getLogger(__name__)
 
@@ -303,81 +304,14 @@ class StokesSystem:
         info.setdefault("residual", 0.0)
         return StokesSolution(u, p, it, info)
 
-    def _hierarchies(self, A_II, B_I, I, pkeep, reuse, info):
-        """AMG of the viscous block (rigid-motion near null space) and of ``B diag(A)^-1 B^T``."""
-        import pyamg
-
-        t0 = time.perf_counter()
+    def _krylov(self, method, K, b, A_II, B_I, eta, I, pkeep, tol, y0, reuse, info):
         key = (I.size, pkeep.size, hash(I.tobytes()), hash(pkeep.tobytes()))
         if self._amg is None or not reuse or self._amg[0] != key:
-            # coarse level by sparse LU: pyamg's default pseudo-inverse (an SVD of the coarse level, some
-            # thousand rows with six rigid modes) was half of a 3D fill's solve time
-            ml = pyamg.smoothed_aggregation_solver(A_II.tocsr(), B=_rigid_modes(self.ub.doflocs[:, I], I % self.dim),
-                                                   symmetry="symmetric", max_coarse=500, coarse_solver="splu")
-            mls = None
-            if pkeep.size:
-                Sp = (B_I @ sp.diags(1.0 / A_II.diagonal()) @ B_I.T).tocsr()
-                mls = pyamg.smoothed_aggregation_solver(Sp, symmetry="symmetric", max_coarse=500, coarse_solver="splu")
-            self._amg = (key, ml.aspreconditioner(cycle="V"), None if mls is None else mls.aspreconditioner(cycle="V"))
-        info["amg_setup_s"] = time.perf_counter() - t0
-        return self._amg[1], self._amg[2]
-
-    def _krylov(self, method, K, b, A_II, B_I, eta, I, pkeep, tol, y0, reuse, info):
-        amg, amg_s = self._hierarchies(A_II, B_I, I, pkeep, reuse, info)
-        n_u, n = I.size, K.shape[0]
+            t0 = time.perf_counter()
+            self._amg = (key, *hierarchies(A_II, B_I, self.ub.doflocs[:, I], I % self.dim))
+            info["amg_setup_s"] = time.perf_counter() - t0
         minv = 1.0 / self.lumped_weighted_mass(eta)[pkeep]
-        # symmetric diagonal scaling: the iterative solvers stop on a norm of the residual, which
-        # a penalty or a viscosity contrast would make meaningless unscaled; the true one is reported
-        sc = np.concatenate([1.0 / np.sqrt(A_II.diagonal()), np.sqrt(minv)])
-        Ks = sp.diags(sc) @ K @ sp.diags(sc)
-        bs = sc * b
-        Bt = B_I.T.tocsr()
-
-        if method == "gmres":
-            def prec(r):  # S^-1 [[A, -B^T], [0, -S]]^-1 S^-1 on the scaled system
-                r = r / sc
-                if not pkeep.size:
-                    return amg.matvec(r) / sc
-                zp = -amg_s.matvec(r[n_u:])
-                return np.concatenate([amg.matvec(r[:n_u] + Bt @ zp), zp]) / sc
-        else:
-            def prec(r):  # SPD block diagonal
-                r = r / sc
-                if not pkeep.size:
-                    return amg.matvec(r) / sc
-                rp = r[n_u:]
-                return np.concatenate([amg.matvec(r[:n_u]), amg_s.matvec(rp) + minv * rp]) / sc
-
-        P = spla.LinearOperator((n, n), matvec=prec, dtype=float)
-        count = [0]
-
-        def cb(_):
-            count[0] += 1
-
-        y = None if y0 is None else y0 / sc
-        if method == "gmres":
-            y, flag = spla.gmres(Ks, bs, M=P, rtol=tol, x0=y, restart=200, maxiter=10, callback=cb,
-                                 callback_type="pr_norm")
-        else:
-            y, flag = spla.minres(Ks, bs, M=P, rtol=tol, x0=y, maxiter=2000, callback=cb)
-        res = np.linalg.norm(bs - Ks @ y) / max(np.linalg.norm(bs), 1e-300)
-        if flag != 0:
-            logger.debug("%s: no convergence in %d iterations (residual %.1e)", method, count[0], res)
-        info["residual"] = res
-        return sc * y, count[0]
-
-
-def _rigid_modes(X, comp):
-    """Rigid motions (translations, rotations) at vector dofs: positions X (d, n), components comp (n,)."""
-    d, n = X.shape
-    Xc = X - X.mean(axis=1, keepdims=True)
-    rot = [(0, 1)] if d == 2 else [(0, 1), (1, 2), (2, 0)]
-    Bn = np.zeros((n, d + len(rot)))
-    Bn[np.arange(n), comp] = 1.0
-    for k, (a, c) in enumerate(rot):  # rotation in the a-c plane: u_a = -x_c, u_c = x_a
-        Bn[comp == a, d + k] = -Xc[c, comp == a]
-        Bn[comp == c, d + k] = Xc[a, comp == c]
-    return Bn
+        return krylov_solve(method, K, b, A_II, B_I, minv, self._amg[1], self._amg[2], tol, y0, info)
 
 
 def picard(system, eta_of, *, tol=1e-4, max_iter=50, u0=None, **solve_kw):
