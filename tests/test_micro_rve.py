@@ -67,18 +67,24 @@ def test_packed_shear_run_never_overlaps_beyond_the_contact_tolerance(rve):
     assert np.min(res.min_gap[1:]) < r.delta_lub
 
 
-def _check_packing(rve, fiber, A, tol_gap):
+def _check_packing(rve, fiber, A, tol_gap, chunk=256):
     """Brute-force (numpy) check of a packing: no axis distance below d + tol_gap over
-    all pairs and periodic images, fiber ends inside the non-periodic edges, A on target."""
+    all pairs and periodic images, fiber ends inside the non-periodic edges, A on target.
+    All pairs, in row chunks of ``chunk`` fibers (a few thousand fibers fit in memory)."""
     hl, a = fiber.length / 2, fiber.diameter / 2
     x, p, size = rve.x, rve.p, rve.size
-    i, j = np.triu_indices(len(x), 1)
-    dv = x[j] - x[i]
     per = np.asarray(rve.periodic)
-    dv -= np.where(per, np.round(dv / size) * size, 0.0)
-    s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
-    dist = np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1)
-    assert dist.min() >= fiber.diameter + tol_gap, f"axis distance {dist.min() / fiber.diameter:.4f} d"
+    n = len(x)
+    dmin = np.inf
+    for i0 in range(0, n, chunk):
+        i, j = np.nonzero(np.arange(i0, min(i0 + chunk, n))[:, None] < np.arange(n)[None, :])
+        i += i0
+        dv = x[j] - x[i]
+        dv -= np.where(per, np.round(dv / size) * size, 0.0)
+        s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
+        dist = np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1)
+        dmin = min(dmin, dist.min(initial=np.inf))
+    assert dmin >= fiber.diameter + tol_gap, f"axis distance {dmin / fiber.diameter:.4f} d"
     for k in np.nonzero(~per)[0]:
         ext = hl * np.abs(p[:, k]) + a
         # documented: the surface stays within min_gap/2 = 0.01 d of the wall
@@ -126,3 +132,32 @@ def test_sam_objective_gradient_matches_finite_differences(rng):
                 Em, _ = sam_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)
                 arr[m, k] = old
                 assert (Ep - Em) / (2 * h) == pytest.approx(g[m, k], abs=1e-5 + 1e-4 * abs(g[m, k])), (m, k)
+
+
+def test_layered_rve_reaches_25_percent_planar_between_walls():
+    """The layered start (parallel bundles per layer) at 25 %, A11 = A33 = 0.45 between walls in y
+    and z: volume fraction, no overlap (brute force over all 7.3e6 pairs), A on target."""
+    A = np.diag([0.45, 0.1, 0.45])
+    size = (6e-4, 1e-3, 5e-4)
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.25, A=A, periodic=(True, False, False), seed=2,
+                       method="layers")
+    assert len(rve.x) > 3000 and rve.stats["layers"] >= 4
+    assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
+    _check_packing(rve, FIBER, A, 0.01 * FIBER.diameter - 1e-12)
+    assert np.allclose(rve.lo, [-3e-4, -5e-4, 0.0])
+    # not a single bundle: at least four distinct directions
+    assert len(np.unique(np.round(rve.p, 1), axis=0)) >= 4
+
+
+def test_layered_rve_is_reproducible_and_names_a_layer_that_cannot_hold_its_fibers():
+    A = np.diag([0.45, 0.1, 0.45])
+    kw = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=0.08, A=A, periodic=(True, False, False),
+              method="layers")
+    a, b, c = (generate_rve(seed=s, **kw) for s in (4, 4, 5))
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.p, b.p)
+    assert not np.array_equal(a.x, c.x)
+    with pytest.raises(RuntimeError, match="layer .* cannot hold"):
+        generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.3, A=A, periodic=(True, False, False),
+                     method="layers")
+    with pytest.raises(ValueError, match="method"):
+        generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.1, A=A, method="grow")

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .layers import layered_start
 from .sam import migrate, wrap
 
 log = logging.getLogger(__name__)
@@ -78,7 +79,8 @@ class RVE:
 
 
 def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True), seed=0,
-                 min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30):
+                 min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30,
+                 method="sam", n_layers=None, jitter=0.5):
     """Overlap-free fibers at a volume fraction and orientation tensor, reproducible from ``seed``.
 
     Sequential addition and migration in the spirit of Schneider (2017): the fibers are
@@ -103,6 +105,11 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         half of it, and no fiber end is nearer a wall than ``a - min_gap/2`` from its axis.
     start_fraction, compression : the dilute start and the per-stage edge factor, -.
     max_blocks : cap on the migration blocks (200 L-BFGS iterations each) per stage.
+    method : ``"sam"`` (random packing, the compression stages above; up to ~15-17 %
+        between walls) or ``"layers"`` (:mod:`moldfiber.micro.layers`: layers in y of
+        parallel fibers, one direction per layer, then one migration; 25 % and beyond, an
+        ordered structure; ``n_layers``, ``jitter`` are passed on to
+        :func:`~moldfiber.micro.layers.layered_start`).
 
     Returns
     -------
@@ -133,6 +140,20 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     if gap < 0:
         raise ValueError(f"min_gap must be >= 0 (m), got {min_gap!r}")
     sep = d + gap
+    if method not in ("sam", "layers"):
+        raise ValueError(f"generate_rve: method must be 'sam' or 'layers', got {method!r}")
+    lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
+    if method == "layers":
+        x, p, nl = layered_start(n=n, A=A, size=size, periodic=periodic, hl=hl, a=a, sep=sep, rng=rng,
+                                 n_layers=n_layers, jitter=jitter)
+        stats = dict(iterations=0, pair_searches=0, stages=1, layers=nl)
+        x, p, worst, dA = migrate(x, p, -0.5 * size, size, periodic, hl, a, sep, d, A, lam, a_tol, 0.5 * gap,
+                                  max_blocks, stats)
+        if worst > 0.5 * gap or dA >= a_tol:
+            raise RuntimeError(f"RVE generation (layers): after {max_blocks} migration blocks overlaps of up to "
+                               f"{worst / d:.3g} d and |A - target| = {dA:.3g} remain; raise max_blocks or "
+                               "n_layers, or lower volume_fraction")
+        return _finish(x, p, size, periodic, fiber, n, dA, stats)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
     s0 = max((volume_fraction / start_fraction) ** (1.0 / 3.0), 1.0)
@@ -143,7 +164,6 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     # migration moves fibers by a fraction of d per block, not by half a fiber length)
     ext = np.where(periodic, 0.5 * cur, np.minimum(hl * np.abs(p) + a, 0.5 * cur))
     x = (rng.uniform(size=(n, 3)) - 0.5) * (cur - 2.0 * ext + np.where(periodic, cur, 0.0))
-    lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
     stats = dict(iterations=0, pair_searches=0, stages=len(scales))
     worst = dA = np.inf
     # stages; a stage that does not clear its overlaps is retried from the last clear packing
@@ -179,6 +199,11 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     if dA >= a_tol:
         raise RuntimeError(f"RVE generation: |A - target| = {dA:.3g} >= a_tol = {a_tol} after the last stage; "
                            "raise max_blocks or a_tol")
+    return _finish(x, p, size, periodic, fiber, n, dA, stats)
+
+
+def _finish(x, p, size, periodic, fiber, n, dA, stats):
+    """The RVE in the layout of the flows from centres in ``[-size/2, size/2]``."""
     # the layout of the flows: periodic directions start at 0, walls centred in x, y, z from 0
     lo = np.array([-0.5 * size[0], -0.5 * size[1], 0.0])
     for k in range(3):
