@@ -72,3 +72,30 @@ def test_sliding_starts_at_the_coulomb_limit():
         v, Ft, Fn = _slide_velocity(ratio)
         ref = (Ft - 0.3 * Fn) * mob
         assert v == pytest.approx(ref, rel=0.03), f"F_t/(mu F_n) = {ratio}: {v:.4e} vs Coulomb {ref:.4e} m/s"
+
+
+def test_nearly_parallel_fibers_pressed_together_settle_parallel_at_the_spring_gap():
+    """Two fibers 0.01 rad apart in the plane of their axes (tilted by -+0.005 rad from x), pressed
+    together by +-F along y at the centres. Static balance with a contact at each end of the overlap: forces
+    ``2 k_n (delta_sur - h) = F`` and torques ``k_n (delta_sur - h_1) = k_n (delta_sur - h_2)``,
+    so both end gaps settle at ``h = delta_sur - F / (2 k_n)`` and the fibers turn parallel.
+    (With one contact at the closest point they pivot about it and pass through each other.)"""
+    kn = 1.0
+    ip = InteractionParams(friction=0.0, contact_stiffness=kn)
+    r = ip.resolved(FIBER, MU, 1.0)
+    F = kn * r.delta_sur  # expected gap: delta_sur / 2
+    eps, d, hl = 0.01, FIBER.diameter, FIBER.length / 2
+    x = np.array([[0.0, 0.0, 0.0], [0.0, d + 0.1 * d, 0.0]])
+    p = np.array([[np.cos(eps / 2), -np.sin(eps / 2), 0.0], [np.cos(eps / 2), np.sin(eps / 2), 0.0]])
+    force = np.array([[0.0, F, 0.0], [0.0, -F, 0.0]])
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=1.5, n_out=11, interactions=ip,
+                   external_force=force)
+    xe, pe = res.x, res.p
+    gaps = []
+    for s in (-hl, hl):  # gap at each end of fiber 0, measured to fiber 1's axis
+        q = xe[0] + s * pe[0] - xe[1]
+        gaps.append(np.linalg.norm(q - (q @ pe[1]) * pe[1]) - d)
+    expected = r.delta_sur - F / (2 * kn)
+    assert np.allclose(gaps, expected, atol=0.02 * r.delta_sur), (np.array(gaps) / r.delta_sur, expected / r.delta_sur)
+    assert np.linalg.norm(np.cross(pe[0], pe[1])) < 1e-3 * eps
+    assert np.all(res.min_gap[1:] > 0.0)

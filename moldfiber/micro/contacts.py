@@ -48,9 +48,16 @@ def regime_numpy(h, sin_t, K, dlub, dsur, kn, dt, cstick, mu_f):
 
 
 @pjit
-def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, size, periodic, le_offset, hl, a, min_sin, K, dlub, dsur,
+def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset, hl, a, min_sin, K, dlub, dsur,
                   kn, dt, cstick, mu_f, ri, rj, nn, h, v0, cn, ct, fs, wf):
     """Fill the per-pair arrays (see module doc) for listed pairs (pi, pj).
+
+    ``mode[q]`` picks the contact point of entry q: 0 the closest points of the two
+    segments; 1 and 2 the lower and upper end of the overlap of j's projection on i's
+    axis (nearly parallel pairs are listed twice, with modes 1 and 2: one contact at
+    their closest point lets them pivot about it and pass through each other at the
+    other end). Without an overlap along the axis, mode 1 is the closest point and
+    mode 2 is switched off (``h = inf``).
 
     The image shift ``ps`` of each pair is recomputed here (in place) from the
     current positions and Lees-Edwards offset: fibers are wrapped into the box
@@ -69,6 +76,19 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, size, periodic, le_offset, hl, 
             ps[q, k] = sh[k]
             cj[k] = x[j, k] + ps[q, k]
         s, t = closest_params(x[i], p[i], cj, p[j], hl)
+        off_ = False
+        if mode[q] > 0:
+            c = p[i, 0] * (cj[0] - x[i, 0]) + p[i, 1] * (cj[1] - x[i, 1]) + p[i, 2] * (cj[2] - x[i, 2])
+            s_lo = max(-hl, c - hl)
+            s_hi = min(hl, c + hl)
+            if s_lo < s_hi:
+                s = s_lo if mode[q] == 1 else s_hi
+                t = 0.0
+                for k in range(3):
+                    t += p[j, k] * (x[i, k] + s * p[i, k] - cj[k])
+                t = min(max(t, -hl), hl)
+            elif mode[q] == 2:
+                off_ = True
         dist2 = 0.0
         for k in range(3):
             dv[k] = x[i, k] + s * p[i, k] - cj[k] - t * p[j, k]
@@ -86,7 +106,7 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, size, periodic, le_offset, hl, 
             nn[q, 0] = c0 / cc
             nn[q, 1] = c1 / cc
             nn[q, 2] = c2 / cc
-        h[q] = dist - 2.0 * a
+        h[q] = dist - 2.0 * a if not off_ else np.inf
         c0 = p[i, 1] * p[j, 2] - p[i, 2] * p[j, 1]
         c1 = p[i, 2] * p[j, 0] - p[i, 0] * p[j, 2]
         c2 = p[i, 0] * p[j, 1] - p[i, 1] * p[j, 0]

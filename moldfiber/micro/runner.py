@@ -5,7 +5,8 @@ Tables of the case file (all lengths m, rates 1/s, viscosity Pa s):
 
 * ``[fiber]``: fields of :class:`FiberSpec`;
 * ``[rve]``: ``size`` (fiber region x, y, z), ``volume_fraction``, ``A`` (3x3), ``seed``,
-  ``wall_clearance`` (elongation: gap between the fiber region and each y wall, default 2e-4);
+  ``wall_clearance`` (elongation: gap between the fiber region and each y wall, default 2e-4),
+  ``method`` ("sam" or "layers", see :func:`generate_rve`), ``n_layers`` (layers only);
 * ``[flow]``: ``kind`` ("shear" or "elongation"), ``rate``, ``viscosity``, ``strain`` (imposed
   strain G t or Hencky e t), ``v_wall_min`` (elongation, optional);
 * ``[interactions]``: fields of :class:`InteractionParams`; ``[control]``: fields of :class:`StepControl`;
@@ -29,7 +30,7 @@ from .simulate import StepControl, simulate
 log = logging.getLogger(__name__)
 
 _TABLES = {"fiber", "rve", "flow", "interactions", "control", "output"}
-_RVE_KEYS = {"size", "volume_fraction", "A", "seed", "wall_clearance", "min_gap"}
+_RVE_KEYS = {"size", "volume_fraction", "A", "seed", "wall_clearance", "min_gap", "method", "n_layers"}
 _FLOW_KEYS = {"kind", "rate", "viscosity", "strain", "v_wall_min"}
 _OUT_KEYS = {"n_out", "n_layers", "vtk_every"}
 
@@ -65,6 +66,8 @@ def load_case(case):
     for k in ("rate", "viscosity", "strain"):
         if k not in cfg["flow"]:
             raise ValueError(f"{where} [flow]: missing {k}")
+    if cfg["rve"].get("method", "sam") not in ("sam", "layers"):
+        raise ValueError(f"{where} [rve] method must be 'sam' or 'layers', got {cfg['rve']['method']!r}")
     for k in ("size", "volume_fraction", "A"):
         if k not in cfg["rve"]:
             raise ValueError(f"{where} [rve]: missing {k}")
@@ -82,14 +85,15 @@ def run_virtual_test(case, out_dir):
     fiber, rv, fl, o = c["fiber"], c["rve"], c["flow"], c["output"]
     size = np.asarray(rv["size"], float)
     t0 = time.perf_counter()
+    gen = dict(method=rv.get("method", "sam"), n_layers=rv.get("n_layers"))
     if fl["kind"] == "shear":
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv["volume_fraction"], A=np.asarray(rv["A"]),
-                           periodic=(True, True, True), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"))
+                           periodic=(True, True, True), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"), **gen)
         flow = SimpleShear(rate=fl["rate"], size=tuple(size))
     else:
         clear = rv.get("wall_clearance", 2e-4)
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv["volume_fraction"], A=np.asarray(rv["A"]),
-                           periodic=(True, False, False), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"))
+                           periodic=(True, False, False), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"), **gen)
         flow = PlanarElongation(rate=fl["rate"], size=(size[0], size[1] + 2 * clear, size[2]),
                                 v_wall_min=fl.get("v_wall_min"))
     t_rve = time.perf_counter() - t0

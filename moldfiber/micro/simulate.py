@@ -218,18 +218,25 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
             fext[:, 3:] += chain.torques(p)
         for attempt in range(3):
             if ip.enabled:
-                m = len(pairs[0])
+                # nearly parallel pairs (sin of the angle below min_sin_angle) get two contacts,
+                # at both ends of their overlap; all others one, at their closest points
+                par = np.abs(np.einsum("qi,qi->q", p[pairs[0]], p[pairs[1]])) > np.sqrt(1.0 - ip.min_sin_angle**2)
+                ci_p = np.concatenate([pairs[0], pairs[0][par]])
+                cj_p = np.concatenate([pairs[1], pairs[1][par]])
+                ps_p = np.concatenate([pairs[2], pairs[2][par]])
+                mode = np.concatenate([np.where(par, 1, 0), np.full(par.sum(), 2)]).astype(np.int64)
+                m = len(ci_p)
                 arr = [np.empty((m, 3)) for _ in range(4)] + [np.empty(m) for _ in range(5)]
                 ri, rj, nn, v0, h, cn, ct, fs, wf = arr
-                pair_contacts(x, p, U0, Om0, L, pairs[0], pairs[1], pairs[2], size, per.astype(np.int64), off,
+                pair_contacts(x, p, U0, Om0, L, ci_p, cj_p, ps_p, mode, size, per.astype(np.int64), off,
                               hl, a, ip.min_sin_angle,
                               K, ip.delta_lub, ip.delta_sur, ip.contact_stiffness, dt,
                               ip.stick_resistance, ip.friction, ri, rj, nn, h, v0, cn, ct, fs, wf)
                 wc = wall_contacts(x, p, U0, Om0, flow.walls(t), hl, a, K, ip.delta_lub, ip.delta_sur,
                                    ip.contact_stiffness, dt, ip.stick_resistance, ip.wall_friction)
                 act = h < ip.delta_lub
-                ci = np.concatenate([pairs[0][act], wc[0]])
-                cj = np.concatenate([pairs[1][act], np.full(len(wc[0]), -1, np.int64)])
+                ci = np.concatenate([ci_p[act], wc[0]])
+                cj = np.concatenate([cj_p[act], np.full(len(wc[0]), -1, np.int64)])
                 ri = np.concatenate([ri[act], wc[1]])
                 rj = np.concatenate([rj[act], np.zeros_like(wc[1])])
                 nn = np.concatenate([nn[act], wc[2]])
