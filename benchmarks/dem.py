@@ -4,9 +4,10 @@ Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 1 min here, --tabl
 Prints a table and writes it to ``benchmarks/results/dem.txt``.
 
 Configurations: planar elongation (0.05 1/s, 900 Pa s, seed Table 6 fibers 250 x 10 um)
-between walls. The 5 % and 15 % cases are generated RVEs (``generate_rve``, A11 = A33 = 0.45);
-18 % and 30 % use a staggered lattice of nearly aligned fibers (random tilts that
-keep it overlap-free), because the RVE generator jams near 17 % between walls.
+between walls. The 5 % and 15 % cases are generated random RVEs (``generate_rve``, SAM,
+A11 = A33 = 0.45), the 25 % case a layered RVE (``method="layers"``: random packings jam near
+15-17 % between walls); 18 % and 30 % use a staggered lattice of nearly aligned fibers (random
+tilts that keep it overlap-free), kept for comparison with earlier runs.
 The Table 6 estimate extrapolates the measured steps per unit strain and fiber-steps/s
 at 18 % to 13904 fibers and Hencky strain 2. Timings on the shared 2-core machine are
 inflated by other jobs running at the same time.
@@ -103,6 +104,11 @@ def main(argv=None):
                          A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1)
     res, wall = run(rve15.x, rve15.p, rve15.size, strain)
     out.append(line("RVE 15 % (A11=A33=0.45)", res, wall))
+    print(out[-1])
+    rve25 = generate_rve(fiber=FIBER, size=(6e-4, 1e-3 if args.quick else 2e-3, 5e-4), volume_fraction=0.25,
+                         A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="layers")
+    res, wall = run(rve25.x, rve25.p, rve25.size, strain)
+    out.append(line("RVE 25 % layers", res, wall))
     print(out[-1])
     per_vf = {}
     for vf in (0.05, 0.18, 0.30):

@@ -19,6 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv=None):
+    import logging
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--strain", type=float, default=2.0, help="Hencky strain to run to (the case: 2)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dem_table6"))

@@ -10,8 +10,11 @@ few percent and let centres and directions migrate down the objective
 ``sum (d + gap - dist)_+^2 + wall penetration^2 + lam |A - A_target|^2`` (numba
 kernel, limited-memory BFGS, cell-list pair search between blocks). Seen here at
 l/d = 25 and A = diag(0.45, 0.1, 0.45): 20 % and beyond in periodic boxes,
-about 17 % with walls in y and z 300-500 um apart; it jams above that
-(many small overlaps that no longer relax), see the RuntimeError.
+about 15-17 % with walls in y and z 300-500 um apart; it jams above that
+(many small overlaps that no longer relax), see the RuntimeError. Random close
+packing of l/d = 25 rods is itself only about 5.4 d/l = 22 % (isotropic).
+Denser RVEs: ``method="layers"`` (:mod:`moldfiber.micro.layers`), layers of
+parallel fibers with one direction per layer, 25 % and beyond, an ordered structure.
 
 References
 ----------
