@@ -60,20 +60,26 @@ def _at_fraction(steps, V, frac):
     return next(s for s in steps if s.fill @ V >= frac * V.sum())
 
 
+def _developed_gradients(cs, ss, ch, sh, frac):
+    """The Stokes and Hele-Shaw steps at fill fraction ``frac`` and their pressure gradients (Pa/m) in the
+    developed region behind the front (0.3-0.7 of the front position; Stokes: the core, |z| < 0.3 b)."""
+    s = _at_fraction(ss, cs.nodal_volumes(), frac)
+    h = _at_fraction(sh, ch.nodal_volumes(), frac)
+    xs, zs = cs.mesh.p[0], cs.mesh.p[-1]   # an x-z section or x-y-z
+    xh = ch.mesh.p[0]
+    x_f = frac * LENGTH
+    sel_s = (np.abs(zs) < 0.3 * B) & (xs > 0.3 * x_f) & (xs < 0.7 * x_f)
+    sel_h = (xh > 0.3 * x_f) & (xh < 0.7 * x_f)
+    g_s = np.polyfit(xs[sel_s], s.pressure[sel_s], 1)[0]
+    g_h = np.polyfit(xh[sel_h], h.pressure[sel_h], 1)[0]
+    return s, h, g_s, g_h
+
+
 def test_pressure_agrees(stokes, hele_shaw):
     cs, rs, ss, _ = stokes
     ch, rh, sh, _ = hele_shaw
     for frac in (0.4, 0.8):
-        s = _at_fraction(ss, cs.nodal_volumes(), frac)
-        h = _at_fraction(sh, ch.nodal_volumes(), frac)
-        # pressure gradient in the developed region behind the front
-        xs, zs = cs.mesh.p
-        xh = ch.mesh.p[0]
-        x_f = frac * LENGTH
-        sel_s = (np.abs(zs) < 0.3 * B) & (xs > 0.3 * x_f) & (xs < 0.7 * x_f)
-        sel_h = (xh > 0.3 * x_f) & (xh < 0.7 * x_f)
-        g_s = np.polyfit(xs[sel_s], s.pressure[sel_s], 1)[0]
-        g_h = np.polyfit(xh[sel_h], h.pressure[sel_h], 1)[0]
+        s, h, g_s, g_h = _developed_gradients(cs, ss, ch, sh, frac)
         assert abs(g_s / g_h - 1) < 0.01, f"fill {frac}: dp/dx Stokes {g_s:.4g}, Hele-Shaw {g_h:.4g} Pa/m"
         # gate pressures: Stokes adds the gate entrance and the front region (under a gap length of slot)
         dp = s.gate_pressure - h.gate_pressure
@@ -147,15 +153,7 @@ def test_3d_pressure_gradient_agrees(stokes3d, hele_shaw):
     cs, _, ss, _ = stokes3d
     ch, _, sh, _ = hele_shaw
     for frac in (0.4, 0.8):
-        s = _at_fraction(ss, cs.nodal_volumes(), frac)
-        h = _at_fraction(sh, ch.nodal_volumes(), frac)
-        xs, _, zs = cs.mesh.p
-        xh = ch.mesh.p[0]
-        x_f = frac * LENGTH
-        sel_s = (np.abs(zs) < 0.3 * B) & (xs > 0.3 * x_f) & (xs < 0.7 * x_f)
-        sel_h = (xh > 0.3 * x_f) & (xh < 0.7 * x_f)
-        g_s = np.polyfit(xs[sel_s], s.pressure[sel_s], 1)[0]
-        g_h = np.polyfit(xh[sel_h], h.pressure[sel_h], 1)[0]
+        _, _, g_s, g_h = _developed_gradients(cs, ss, ch, sh, frac)
         assert abs(g_s / g_h - 1) < 0.01, f"fill {frac}: dp/dx Stokes 3D {g_s:.4g}, Hele-Shaw {g_h:.4g} Pa/m"
         assert g_h == pytest.approx(-12 * MU * Q / (2 * B) ** 3, rel=0.01)
 
