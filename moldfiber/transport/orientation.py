@@ -123,6 +123,7 @@ class OrientationTransport:
         self.scheme = scheme
         self.theta = theta
         self.geom = P1Geometry.from_arrays(points, triangles)
+        self._grad_max = float(np.abs(self.geom.grad).max())   # 1/m: the Courant bound of _negligible
         self.pattern = CSRPattern.from_triangles(self.geom.tri, self.geom.n_nodes)
         self.kin = resolve(model, closure, **(params or {}))
         inlet = np.eye(3) / 3.0 if inlet is None else inlet
@@ -295,10 +296,7 @@ class OrientationTransport:
         residual: 0.13M on the 21k thermal plate)."""
         if dt <= 0.0:
             return True
-        g = getattr(self, "_grad_max", None)
-        if g is None:
-            g = self._grad_max = float(np.abs(self.geom.grad).max())
-        bound = max(float(np.abs(L).max(initial=0.0)), float(np.abs(u).max(initial=0.0)) * g)
+        bound = max(float(np.abs(L).max(initial=0.0)), float(np.abs(u).max(initial=0.0)) * self._grad_max)
         return dt * bound < 1e-6 * self.tol
 
     def step(self, dt, u, L, filled, gate=None, potential=None, frozen=None, prepared=None):
