@@ -73,3 +73,22 @@ def test_plate_with_sprue_mesh_loads():
     assert cav.gate_facets.size > 0
     # the gate is the sprue's top: all its nodes at z = h/2 + sprue length
     assert np.allclose(cav.mesh.p[2, cav.gate_nodes()], 1e-3 + 0.01)
+
+
+@pytest.mark.slow
+def test_housing_fill_ends_without_a_round_off_step():
+    """The melt-only fill stops at a round-off remainder: the 7.4k-tetrahedron housing took one more solve
+    at the fill end with a few open nodes at p = 0, and its gate pressure jumped 38.2 -> 68.1 MPa there
+    (about 110 s on 2 cores)."""
+    from pathlib import Path
+
+    cav = load_volume_mesh(Path(__file__).resolve().parents[1] / "meshes" / "housing3d.py", dim=3,
+                           params={"size": 3.5e-3})
+    res = stokes_fill(cav, make_viscosity({"law": "power_law", "m": 2e4, "n": 0.4}), flow_rate=2.05e-5,
+                      settings=StokesSettings(steps=40))
+    t, p = np.array(res.time_s), np.array(res.gate_pressure_Pa)
+    assert not res.short_shot and res.max_mass_error < 1e-12
+    assert 1 - t[-1] / res.fill_time_s > 1e-6, "the last step starts at the fill end"
+    # the gate pressure rises smoothly to the end (8 % in the last step), no spike
+    assert p[-1] < 1.3 * p[-2], p[-3:]
+    assert res.max_pressure_Pa == p[-1]
