@@ -77,6 +77,21 @@ def front_factor(f, t, V, cv_el) -> np.ndarray:
     return np.where(across, 1.0 / np.where(across, dist, 1.0), 1.0)
 
 
+def finish_round_off(f, V, open_nodes, total, fill_time, t):
+    """Fill the open nodes if what they lack is round-off (at most 1e-12 of ``total``, m^3).
+
+    A fill's last step leaves the unfilled volume as round-off; one more step would be ~1e-16 s long and
+    cost a pressure solve with a few open nodes (a spike of the gate pressure in the Stokes fill). Returns
+    ``(f, left)``, the fill fractions with those nodes full and the volume that took (m^3), setting
+    ``fill_time`` (in place) to ``t`` where it is not yet set; ``None`` if more than round-off is left.
+    """
+    left = float(np.dot(1.0 - f[open_nodes], V[open_nodes]))
+    if left > 1e-12 * total:
+        return None
+    fill_time[open_nodes & np.isnan(fill_time)] = t
+    return np.where(open_nodes, 1.0, f), left
+
+
 def inflow(Q_raw, open_nodes, total) -> np.ndarray:
     """Clip negative inflows (a non-M-matrix artefact) and rescale to the exact total (m^3/s)."""
     Q = np.where(open_nodes, np.maximum(Q_raw, 0.0), 0.0)

@@ -198,13 +198,10 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
 
     bar = _bar(progress)
     while np.any(active & (f < 1.0)) and t < end_time and k < settings.max_steps:
-        open_ = active & (f < 1.0)
-        left = float(np.dot(1.0 - f[open_], V[open_]))
-        if left <= 1e-12 * V_total:
-            # the round-off of the last step (1e-17 s of flow on the plates): full, not one more step
+        done = fr.finish_round_off(f, V, active & (f < 1.0), V_total, fill_time, t)
+        if done is not None:   # the round-off of the last step (1e-16 s of flow after a switchover)
+            f, left = done
             res.max_mass_error = max(res.max_mass_error, left / max(injected, 1e-300))
-            fill_time[open_ & np.isnan(fill_time)] = t
-            f = np.where(open_, 1.0, f)
             break
         if not mode_p and injected >= switchover * V_total and res.gate_pressure_Pa:
             mode_p, p_set = True, res.gate_pressure_Pa[-1]

@@ -349,13 +349,10 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} % [{elapsed}<{remaining}]")
     with threadpool_limits(limits=1, user_api="blas"):
         while np.any(f < 1.0) and k < st.max_steps:
-            left = float(np.dot(1.0 - f[f < 1.0], V[f < 1.0]))
-            if left <= 1e-12 * V_total:
-                # the round-off of the last step: full, not one more solve with a few open nodes at
-                # p = 0 (on the housing that step took 28.2 MPa at the gate against 12.4 before it)
+            done = fr.finish_round_off(f, V, f < 1.0, V_total, fill_time, time_s)
+            if done is not None:   # not one more solve with a few open nodes at p = 0 (on the housing
+                f, left = done     # that step took 28.2 MPa at the gate against 12.4 before it)
                 res.max_mass_error = max(res.max_mass_error, left / max(injected, 1e-300))
-                fill_time[(f < 1.0) & np.isnan(fill_time)] = time_s
-                f = np.where(f < 1.0, 1.0, f)
                 break
             full = f >= 1.0
             if melt_only:
