@@ -141,13 +141,14 @@ class InteractionParams:
     delta_sur : surface roughness, m (default 0.01 d when None).
     friction : fiber-fiber Coulomb coefficient, - (0.3).
     wall_friction : fiber-wall Coulomb coefficient, - (0: the seed's frictionless walls).
-    contact_stiffness : k_n, N/m; None: ``400 (l/d) mu l rate``, so that typical
-        hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.0025 d. (It was
-        100: the aligned Table 6 network at Hencky strain 2 carries several times the typical
-        force and compressed contacts to -0.06 d. On a 2503-fiber slice of that RVE to strain 2,
-        400 against 100: smallest gap -0.0017 d against -0.0148 d, PCG iterations +1 %, run
-        time +11 %, A unchanged to 1e-4: the lubrication resistance at delta_sur, not the
-        implicit spring, sets the conditioning.)
+    contact_stiffness : k_n, N/m; None: ``4000 (l/d) mu l rate``, so that typical
+        hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.00025 d. (It was
+        100, then 400: the aligned Table 6 network at Hencky strain 2 carries several times the
+        typical force and compressed contacts to -0.06 d at 100; a random packing at 18.2 %
+        (``generate_rve(method="grow")``, 3337 fibers, to strain 0.5) compressed them to
+        -0.024 d at 400 and not at all at 4000, in the same run time (132 against 142 steps,
+        1.7 times the PCG iterations per step): the lubrication resistance at delta_sur, not
+        the implicit spring, sets the conditioning.)
     stick_resistance : tangential resistance while sticking, N s/m; None: 100 x the
         perpendicular drag coefficient of one fiber.
     min_sin_angle : floor of sin(theta) for near-parallel pairs, - (0.1); pairs below it get
@@ -190,7 +191,7 @@ class InteractionParams:
         rate = abs(rate) if rate else 1.0
         kn = self.contact_stiffness
         if kn is None:
-            kn = 400.0 * (l / d) * viscosity * l * rate
+            kn = 4000.0 * (l / d) * viscosity * l * rate
         cs = self.stick_resistance
         if cs is None:
             cs = 100.0 * drag_coefficients(fiber, viscosity)[1]

@@ -37,23 +37,33 @@ class StepControl:
     gap_fraction : an approaching gap h closes by at most this fraction of max(h, delta_sur) per step, -.
     max_move : largest end displacement relative to the flow per step, in fiber diameters, -.
     min_dt_fraction : the smallest step as a fraction of the strain-limited one, -.
-    cg_tol, cg_maxiter : PCG relative residual (1e-6: on a 15 % RVE 2.8x faster than 1e-9,
-        A identical to 1e-9) and iteration cap.
+    cg_tol, cg_maxiter : PCG relative residual and iteration cap. 1e-4: on a random 18.2 % RVE
+        (3337 fibers, ``generate_rve(method="grow")``) to Hencky strain 0.5, 23725 PCG
+        iterations against 50334 at 1e-6 and 63143 at 1e-7, with A and the five layers' A within
+        7e-6 of the 1e-7 run (``python benchmarks/dem_tolerance.py``); 1e-6 was
+        2.8 times faster than 1e-9 on a 15 % RVE.
     friction_sweeps : stick/slip re-solves per step.
+    dt_growth : a step is at most this factor longer than the last one, - (1.1: where the gap
+        closure limits nearly every step, as in random RVEs, a step that asks for more than the
+        limit is solved again; on the 3337-fiber RVE above 1.1 needs 32 repeats and 49824 PCG
+        iterations to strain 0.5, 2.0 needs 74248).
     """
 
     max_strain: float = 0.01
     gap_fraction: float = 0.5
     max_move: float = 0.2
     min_dt_fraction: float = 1e-3
-    cg_tol: float = 1e-6
+    cg_tol: float = 1e-4
     cg_maxiter: int = 2000
     friction_sweeps: int = 3
+    dt_growth: float = 1.1
 
     def __post_init__(self):
         for k in ("max_strain", "gap_fraction", "max_move", "min_dt_fraction", "cg_tol"):
             if not getattr(self, k) > 0:
                 raise ValueError(f"StepControl.{k} must be > 0, got {getattr(self, k)!r}")
+        if not self.dt_growth >= 1.0:
+            raise ValueError(f"StepControl.dt_growth must be >= 1, got {self.dt_growth!r}")
 
 
 @dataclass
@@ -205,7 +215,7 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     prop_cache = {}
     empty_i = np.empty(0, np.int64)
     while k_out < n_out:
-        dt = min(dt_nom, 2.0 * dt, t_out[k_out] - t)
+        dt = min(dt_nom, control.dt_growth * dt, t_out[k_out] - t)
         lo, size, per, off = flow.box(t)
         t0 = clock()
         if ip.enabled and (pairs is None or skin_rate * (t - t_build) + 2.0 * disp.max(initial=0.0) > ip.skin):
