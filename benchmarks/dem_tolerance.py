@@ -6,7 +6,7 @@ height x 500 um, A11 = A33 = 0.45, generation gap 0.1 d) in planar elongation (0
 900 Pa s) to ``--strain``, once per setting. Prints steps, repeated steps, PCG iterations,
 run time and the largest difference of A, of the five layers' A, of the directions and of the
 centres (in d) to the tightest run (cg_tol 1e-7), and the smallest gap. The default settings
-(``StepControl``: cg_tol 1e-4, dt_growth 1.1) come from this table.
+(``StepControl``: cg_tol 1e-4, dt_growth 1.1, gap_fraction 0.8) come from this table.
 """
 
 import argparse
@@ -32,16 +32,17 @@ def main(argv=None):
                        min_gap=0.1 * d)
     flow = PlanarElongation(rate=0.05, size=(6e-4, args.height + 4e-4, 5e-4))
     print(f"{len(rve.x)} fibers, strain {args.strain}, load {os.getloadavg()}")
-    settings = [(1e-7, 1.1), (1e-6, 1.1), (1e-5, 1.1), (1e-4, 1.1), (1e-4, 1.25), (1e-4, 2.0)]
+    settings = [(1e-7, 1.1, 0.8), (1e-6, 1.1, 0.8), (1e-5, 1.1, 0.8), (1e-4, 1.1, 0.8), (1e-4, 2.0, 0.8),
+                (1e-4, 1.1, 0.5), (1e-4, 1.1, 1.0)]
     ref = None
-    for tol, growth in settings:
+    for tol, growth, gf in settings:
         t0 = time.perf_counter()
         res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                       n_out=6, control=StepControl(cg_tol=tol, dt_growth=growth))
+                       n_out=6, control=StepControl(cg_tol=tol, dt_growth=growth, gap_fraction=gf))
         wall = time.perf_counter() - t0
         ref = res if ref is None else ref
         st = res.stats
-        print(f"cg_tol {tol:g}, dt_growth {growth:g}: {st['steps']} steps, {st['dt_limited']} repeated, "
+        print(f"cg_tol {tol:g}, dt_growth {growth:g}, gap_fraction {gf:g}: {st['steps']} steps, {st['dt_limited']} repeated, "
               f"{st['cg_iterations']} PCG, {wall:.1f} s; |A - A_ref| {np.abs(res.A - ref.A).max():.1e}, layers "
               f"{np.abs(res.A_layers - ref.A_layers).max():.1e}, |p - p_ref| {np.abs(res.p - ref.p).max():.1e}, "
               f"|x - x_ref| {np.abs(res.x - ref.x).max() / d:.1e} d, smallest gap {res.min_gap[1:].min() / d:.4f} d",

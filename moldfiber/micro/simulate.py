@@ -34,23 +34,26 @@ class StepControl:
     Attributes
     ----------
     max_strain : imposed strain per step (rate x dt), - (0.01).
-    gap_fraction : an approaching gap h closes by at most this fraction of max(h, delta_sur) per step, -.
+    gap_fraction : an approaching gap h closes by at most this fraction of max(h, delta_sur) per
+        step, - (0.8: on the 3337-fiber random RVE below, to strain 0.5, 118 steps and 18706 PCG
+        iterations, smallest gap 0.0003 d; 0.5: 164 steps, 23725 iterations; 1.0: 90 steps, a
+        contact at -0.0027 d; A11 the same to 1e-4).
     max_move : largest end displacement relative to the flow per step, in fiber diameters, -.
     min_dt_fraction : the smallest step as a fraction of the strain-limited one, -.
     cg_tol, cg_maxiter : PCG relative residual and iteration cap. 1e-4: on a random 18.2 % RVE
-        (3337 fibers, ``generate_rve(method="grow")``) to Hencky strain 0.5, 23725 PCG
-        iterations against 50334 at 1e-6 and 63143 at 1e-7, with A and the five layers' A within
+        (3337 fibers, ``generate_rve(method="grow")``) to Hencky strain 0.5 (gap_fraction 0.5),
+        23725 PCG iterations against 50334 at 1e-6 and 63143 at 1e-7, with A and the five layers' A within
         7e-6 of the 1e-7 run (``python benchmarks/dem_tolerance.py``); 1e-6 was
         2.8 times faster than 1e-9 on a 15 % RVE.
     friction_sweeps : stick/slip re-solves per step.
     dt_growth : a step is at most this factor longer than the last one, - (1.1: where the gap
         closure limits nearly every step, as in random RVEs, a step that asks for more than the
-        limit is solved again; on the 3337-fiber RVE above 1.1 needs 32 repeats and 49824 PCG
-        iterations to strain 0.5, 2.0 needs 74248).
+        limit is solved again; on the 3337-fiber RVE above, at cg_tol 1e-6 and gap_fraction 0.5,
+        1.1 needs 32 repeated steps and 49824 PCG iterations to strain 0.5, 1.25 61 and 56935).
     """
 
     max_strain: float = 0.01
-    gap_fraction: float = 0.5
+    gap_fraction: float = 0.8
     max_move: float = 0.2
     min_dt_fraction: float = 1e-3
     cg_tol: float = 1e-4
