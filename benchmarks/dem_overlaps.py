@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec, PlanarElongation, simulate
+from moldfiber.micro import FiberSpec, InteractionParams, PlanarElongation, simulate
 from moldfiber.micro.geometry import closest_params_numpy
 from moldfiber.micro.neighbours import find_pairs
 from moldfiber.micro.rve import generate_rve
@@ -33,11 +33,18 @@ def main(argv=None):
     ap.add_argument("--strain", type=float, default=1.0, help="Hencky strain to run to")
     ap.add_argument("--height", type=float, default=9e-4, help="fiber region in y, m (Table 6: 5e-3)")
     ap.add_argument("--report", type=float, default=0.02, help="print pairs overlapping by more than this, in d")
+    ap.add_argument("--method", default="layers", choices=("layers", "grow"), help="RVE generation method")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--kn-factor", type=float, default=1.0, help="contact stiffness over its default")
+    ap.add_argument("--min-gap", type=float, default=0.02, help="generation gap, in d")
+    ap.add_argument("--friction", type=float, default=0.3, help="fiber-fiber Coulomb coefficient")
+    ap.add_argument("--quiet", action="store_true", help="print every 10th step only")
     args = ap.parse_args(argv)
     size = np.array([6e-4, args.height, 5e-4])
     n_layers = max(int(round(args.height / 1.8e-4)), 1)  # about 180 um per layer, as in Table 6
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),
-                       periodic=(True, False, False), seed=1, method="layers", n_layers=n_layers)
+                       periodic=(True, False, False), seed=args.seed, method=args.method, min_gap=args.min_gap * FIBER.diameter,
+                       n_layers=n_layers if args.method == "layers" else None)
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
     d, hl = FIBER.diameter, FIBER.length / 2
     worst = [np.inf, np.inf]
@@ -53,16 +60,19 @@ def main(argv=None):
             g = gaps[k]
         gw = min(((x + sg * hl * p - pt) @ nrm).min() - 0.5 * d for nrm, pt, _ in flow.walls(t) for sg in (-1, 1))
         worst[0], worst[1] = min(worst[0], g), min(worst[1], gw)
-        print(f"step {stats['steps']:4d} t {t:8.3f} s strain {flow.rate * t:.3f}: smallest pair gap {g / d:8.4f} d, "
-              f"wall gap {gw / d:8.4f} d, {len(i)} overlapping pairs", flush=True)
-        if g < -args.report * d:
+        if not args.quiet or stats["steps"] % 10 == 0:
+            print(f"step {stats['steps']:4d} t {t:8.3f} s strain {flow.rate * t:.3f}: smallest pair gap {g / d:8.4f} d, "
+                  f"wall gap {gw / d:8.4f} d, {len(i)} overlapping pairs, {stats['cg_iterations']} PCG", flush=True)
+        if g < -args.report * d and not args.quiet:
             a, b = i[k], j[k]
             print(f"    pair {a} {b}: s/hl {s[k] / hl:.3f}, t/hl {u[k] / hl:.3f}, |cos| {abs(p[a] @ p[b]):.5f}, "
                   f"x image shift {sh[k][0]:.3g} m, centre {np.round(x[a] * 1e6, 1)} um", flush=True)
 
+    kn0 = 4000.0 * FIBER.aspect_ratio * 900.0 * FIBER.length * flow.rate
+    ip = InteractionParams(contact_stiffness=args.kn_factor * kn0, friction=args.friction)
     t0 = time.perf_counter()
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                   n_out=2, on_step=check)
+                   n_out=2, on_step=check, interactions=ip)
     print(f"{len(rve.x)} fibers, {res.stats['steps']} steps, {time.perf_counter() - t0:.1f} s; smallest pair gap "
           f"{worst[0] / d:.4f} d, smallest wall gap {worst[1] / d:.4f} d over the run")
 

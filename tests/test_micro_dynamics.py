@@ -1,6 +1,7 @@
-"""A packed elongation run: no two fibers overlap beyond the contact tolerance (brute force).
+"""Packed elongation runs: no two fibers overlap beyond the contact tolerance (brute force).
 
-Slow (20-30 s on the shared 2 cores): before the weighted closest-point contact of nearly
+A random 18.2 % packing to strain 0.3 (15-20 s) keeps every gap above -0.01 d. The layered
+slice is slow (20-30 s on the shared 2 cores): before the weighted closest-point contact of nearly
 parallel pairs this slice reached -0.078 d by strain 0.8 (brute force; the run's own record,
 from the end contacts, did not see it). The fast twin is
 ``test_micro_contacts.py::test_nearly_parallel_fibers_crossing_in_the_middle_stop_at_the_spring_gap``.
@@ -55,3 +56,30 @@ def test_packed_elongation_never_overlaps_beyond_the_contact_tolerance(slice_run
     for t, x, p in res.snapshots:
         g = _min_gap_brute(x, p, hl, d, flow.box(t)[1][0])
         assert g > -tol, f"t = {t:.1f} s: brute-force smallest gap {g / d:.4f} d"
+
+
+@pytest.fixture(scope="module")
+def random_run():
+    """A random 18.2 % RVE (growth migration, generation gap 0.1 d, 1650 fibers in 600 x 600 x 500
+    um, as the seed Table 6 RVE) stretched to Hencky strain 0.3 between approaching walls."""
+    size = np.array([6e-4, 6e-4, 5e-4])
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),
+                       periodic=(True, False, False), seed=1, method="grow", min_gap=0.1 * FIBER.diameter)
+    flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
+    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=6.0, n_out=4, snapshot_every=1)
+    return res, flow
+
+
+def test_random_packing_in_elongation_keeps_contacts_within_a_hundredth_of_d(random_run):
+    """A random packing locks into a contact network that the approaching walls load: with
+    k_n = 400 (l/d) mu l rate its contacts compressed to -0.02 d by strain 0.1 on this RVE (and to
+    -0.14 d by strain 0.15 on the 13904-fiber Table 6 RVE with a 0.02 d generation gap); the default
+    stiffness keeps every gap above -0.01 d (run record and brute force at every output)."""
+    res, flow = random_run
+    d, hl = FIBER.diameter, FIBER.length / 2
+    assert np.all(res.min_gap[1:] > -0.01 * d), f"smallest gaps per output interval {res.min_gap[1:] / d} d"
+    assert np.min(res.min_gap[1:]) < 0.02 * d  # contacts really happened
+    for t, x, p in res.snapshots:
+        g = _min_gap_brute(x, p, hl, d, flow.box(t)[1][0])
+        assert g > -0.01 * d, f"t = {t:.1f} s: brute-force smallest gap {g / d:.4f} d"
+    assert np.all(np.isfinite(res.A)) and np.allclose(np.trace(res.A, axis1=1, axis2=2), 1.0, atol=1e-12)
