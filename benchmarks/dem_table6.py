@@ -4,7 +4,9 @@ Run: ``python benchmarks/dem_table6.py [--strain 2.0] [--out DIR]`` (writes A(t)
 layers, the plot and VTK to ``DIR``, default ``benchmarks/results/dem_table6``, and prints the
 times, steps and PCG iterations with the load average). The case is
 ``cases/dem/elongation_table6.toml`` (13904 fibers of 250 x 10 um at 18.2 %, 0.05 1/s,
-900 Pa s; the layered RVE start); ``--strain`` below 2 runs part of it.
+900 Pa s; a random RVE of the growth migration); ``--strain`` below 2 runs part of it. The
+summary also holds A11 and A33 of the RVE's own fibers without interactions (exact Jeffery
+orbits from the t = 0 state), so the interactions' share is the difference.
 """
 
 import argparse
@@ -14,6 +16,8 @@ import sys
 import time
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,6 +42,12 @@ def main(argv=None):
     res = run_virtual_test(cfg, args.out)
     wall = time.perf_counter() - t0
     st = res.stats
+    from moldfiber.micro.jeffery import elongation_orbit
+    from moldfiber.micro.runner import load_case
+
+    p0 = np.asarray(res.snapshots[0][2])
+    q = elongation_orbit(p0, cfg["flow"]["rate"], load_case(cfg)["fiber"].xi, res.t)
+    free = [[round(float(np.mean(qk[:, 0] ** 2)), 5), round(float(np.mean(qk[:, 2] ** 2)), 5)] for qk in q]
     summary = dict(strain=args.strain, fibers=st["n_fibers"], volume_fraction=st["volume_fraction"],
                    steps=st["steps"], cg_iterations=st["cg_iterations"], t_rve_s=st["t_rve"], t_run_s=st["t_run"],
                    wall_s=wall, t_neighbours_s=st["t_neighbours"], t_contacts_s=st["t_contacts"],
@@ -46,6 +56,8 @@ def main(argv=None):
                    min_gap_over_d=float(res.min_gap[1:].min() / 1e-5),
                    min_gap_over_d_per_output=[round(float(g / 1e-5), 4) for g in res.min_gap[1:]],
                    strain_out=[round(float(e), 4) for e in res.strain[1:]],
+                   A11_A33_free_fibers=free[1:],
+                   A11_A33_run=[[round(float(a[0, 0]), 5), round(float(a[2, 2]), 5)] for a in res.A[1:]],
                    load_before=load0, load_after=os.getloadavg())
     print(json.dumps(summary, indent=1))
     Path(args.out, "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
