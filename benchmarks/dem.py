@@ -1,19 +1,22 @@
 """DEM speed: fiber-steps per second, share of time per phase, scaling with fiber count.
 
-Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 1 min here, --table6 adds about 1 min).
-Prints a table and writes it to ``benchmarks/results/dem.txt``.
+Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 5 min here; ``--table6`` adds the
+seed Table 6 RVE over Hencky strain 0.2, about 1-2 min). Prints a table and writes it to
+``benchmarks/results/dem.txt`` (``dem_quick.txt`` with ``--quick``).
 
-Configurations: planar elongation (0.05 1/s, 900 Pa s, seed Table 6 fibers 250 x 10 um)
-between walls. The 5 % and 15 % cases are generated random RVEs (``generate_rve``, SAM,
-A11 = A33 = 0.45), the 25 % case a layered RVE (``method="layers"``: random packings jam near
-15-17 % between walls); 18 % and 30 % use a staggered lattice of nearly aligned fibers (random
-tilts that keep it overlap-free), kept for comparison with earlier runs.
-The Table 6 estimate extrapolates the measured steps per unit strain and fiber-steps/s
-at 18 % to 13904 fibers and Hencky strain 2. Timings on the shared 2-core machine are
-inflated by other jobs running at the same time.
+Every configuration is a random RVE of the growth migration (``generate_rve(method="grow")``,
+seed Table 6 fibers 250 x 10 um, A11 = A33 = 0.45, A22 = 0.1, walls in y and z, periodic in x)
+in planar elongation at 0.05 1/s and 900 Pa s over Hencky strain 0.1 (0.05 with ``--quick``):
+5, 18, 25 and 30 % in 600 x 600 x 500 um, and 18 % in boxes of 150 to 1200 um in y for the
+scaling with fiber count. A fraction whose RVE cannot be generated is reported, not skipped
+silently. Fiber-steps per second = fibers x steps / run time; the shares are of the run time
+(neighbour lists, contact coefficients, PCG solve, update). The Table 6 estimate is steps per
+unit strain x 2 x 13904 fibers / fiber-steps per second of the largest 18 % run; ``--table6``
+measures it on the case's own RVE. Timings on the shared 2-core machine are inflated by other jobs.
 """
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -23,135 +26,95 @@ import numpy as np
 from moldfiber.micro import FiberSpec, InteractionParams, PlanarElongation, StepControl, generate_rve, simulate
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
-RATE, MU = 0.05, 900.0
+RATE, MU, CLEAR = 0.05, 900.0, 2e-4
+A_TARGET = np.diag([0.45, 0.1, 0.45])
 
 
-def lattice(vf, n_target, rng):
-    """Nearly x-aligned fibers on a staggered y-z lattice at volume fraction vf; returns x, p, size."""
-    l, d = FIBER.length, FIBER.diameter
-    gap_x = 0.05 * l
-    s = np.sqrt(np.pi * d * d * l / (4.0 * vf * (l + gap_x)))  # lattice spacing in y and z
-    nx = 3
-    m = max(int(np.sqrt(n_target / nx)), 2)
-    size = np.array([nx * (l + gap_x), m * s, m * s])
-    iy, iz, ix = np.meshgrid(np.arange(m), np.arange(m), np.arange(nx), indexing="ij")
-    x = np.stack([(ix + 0.5 * (iz % 2)) * (l + gap_x), (iy + 0.5) * s, (iz + 0.5) * s], -1).reshape(-1, 3)
-    x[:, 0] -= 0.5 * size[0]
-    x[:, 1] -= 0.5 * size[1]
-    tilt = 0.4 * (s - d) / l  # rad: keeps neighbours apart
-    p = np.column_stack([np.ones(len(x)), rng.uniform(-tilt, tilt, len(x)), rng.uniform(-tilt, tilt, len(x))])
-    p /= np.linalg.norm(p, axis=1, keepdims=True)
-    return x, p, size
-
-
-def table6_lattice(rng):
-    """13904 nearly x-aligned fibers at ~16-18 % in a 600 x ~6000 x 500 um box (seed Table 6 size)."""
-    l, d = FIBER.length, FIBER.diameter
-    gx = 0.05 * l
-    s = np.sqrt(np.pi * d * d * l / (4 * 0.182 * (l + gx)))
-    mz, nx = int(5e-4 // s), 2
-    my = int(np.ceil(13904 / (nx * mz)))
-    iy, iz, ix = np.meshgrid(np.arange(my), np.arange(mz), np.arange(nx), indexing="ij")
-    x = np.stack([(ix + 0.5 * (iz % 2)) * (l + gx) - 3e-4, (iy + 0.5) * s - 0.5 * my * s, (iz + 0.5) * s],
-                 -1).reshape(-1, 3)[:13904]
-    tilt = 0.4 * (s - d) / l
-    p = np.column_stack([np.ones(len(x)), rng.uniform(-tilt, tilt, len(x)), rng.uniform(-tilt, tilt, len(x))])
-    p /= np.linalg.norm(p, axis=1, keepdims=True)
-    return x, p, np.array([6e-4, my * s, mz * s])
-
-
-def run(x, p, size, strain):
-    flow = PlanarElongation(rate=RATE, size=(max(size[0], 6e-4), size[1] + 2 * 2e-5, size[2] + 1e-9))
-    x = x.copy()
-    x[:, 2] = np.clip(x[:, 2], 0.5 * FIBER.diameter + 1e-7, flow.size[2])
+def rve(vf, size, seed=1):
+    """A random grow RVE and its generation time, or (None, message) when it jams."""
     t0 = time.perf_counter()
-    res = simulate(x, p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE, n_out=2,
+    try:
+        r = generate_rve(fiber=FIBER, size=size, volume_fraction=vf, A=A_TARGET, periodic=(True, False, False),
+                         seed=seed, method="grow")
+    except RuntimeError as err:
+        return None, str(err)
+    return r, time.perf_counter() - t0
+
+
+def run(r, strain):
+    flow = PlanarElongation(rate=RATE, size=(r.size[0], r.size[1] + 2 * CLEAR, r.size[2]))
+    t0 = time.perf_counter()
+    res = simulate(r.x, r.p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE, n_out=2,
                    interactions=InteractionParams(), control=StepControl())
     return res, time.perf_counter() - t0
 
 
-def line(label, res, wall):
+def line(label, res, wall, t_gen):
     st = res.stats
     n, steps = st["n_fibers"], st["steps"]
-    parts = [st[k] for k in ("t_neighbours", "t_contacts", "t_solve", "t_update")]
-    share = [100 * v / wall for v in parts]
-    return (f"{label:<28s} {n:6d} {steps:6d} {n * steps / wall:12.0f} {steps / (RATE * res.t[-1]):10.0f} "
-            + " ".join(f"{v:6.1f}" for v in share) + f" {st['cg_iterations'] / max(steps, 1):7.1f}")
+    share = [100 * st[k] / wall for k in ("t_neighbours", "t_contacts", "t_solve", "t_update")]
+    return (f"{label:<24s} {n:6d} {t_gen:6.1f} {steps:6d} {n * steps / wall:12.0f} {steps / (RATE * res.t[-1]):10.0f} "
+            + " ".join(f"{v:6.1f}" for v in share) + f" {st['cg_iterations'] / max(steps, 1):7.1f}"
+            + f" {res.min_gap.min() / FIBER.diameter:8.4f}")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller systems and strains")
-    ap.add_argument("--table6", action="store_true", help="also time 13904 fibers (Table 6 size) over strain 0.2")
+    ap.add_argument("--quick", action="store_true", help="smaller systems and strain 0.05")
+    ap.add_argument("--table6", action="store_true", help="also run the seed Table 6 RVE over Hencky strain 0.2")
     args = ap.parse_args(argv)
-    rng = np.random.default_rng(20261214)
     strain = 0.05 if args.quick else 0.1
-    n0 = 600 if args.quick else 1500
-    head = (f"{'case':<28s} {'fibers':>6s} {'steps':>6s} {'fiber-steps/s':>12s} {'steps/strain':>10s} "
-            f"{'%nbr':>6s} {'%cont':>6s} {'%solve':>6s} {'%upd':>6s} {'cg/step':>7s}")
-    out = [head]
-    print(head)
-    # warm up the numba caches
-    x, p, size = lattice(0.05, 50, rng)
-    run(x, p, size, 0.002)
-    rve = generate_rve(fiber=FIBER, size=(6e-4, 1.0e-3 if args.quick else 2.0e-3, 6e-4), volume_fraction=0.05,
-                       A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1)
-    res, wall = run(rve.x, rve.p, rve.size, strain)
-    rve_rate = (res.stats["steps"] / strain, res.stats["n_fibers"] * res.stats["steps"] / wall)
-    out.append(line("RVE 5 % (A11=A33=0.45)", res, wall))
-    print(out[-1])
-    rve15 = generate_rve(fiber=FIBER, size=(6e-4, 3e-4 if args.quick else 6e-4, 5e-4), volume_fraction=0.15,
-                         A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1)
-    res, wall = run(rve15.x, rve15.p, rve15.size, strain)
-    out.append(line("RVE 15 % (A11=A33=0.45)", res, wall))
-    print(out[-1])
-    rve25 = generate_rve(fiber=FIBER, size=(6e-4, 1e-3 if args.quick else 2e-3, 5e-4), volume_fraction=0.25,
-                         A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="layers")
-    res, wall = run(rve25.x, rve25.p, rve25.size, strain)
-    out.append(line("RVE 25 % layers", res, wall))
-    print(out[-1])
-    per_vf = {}
-    for vf in (0.05, 0.18, 0.30):
-        x, p, size = lattice(vf, n0, rng)
-        res, wall = run(x, p, size, strain)
-        per_vf[vf] = (res, wall)
-        out.append(line(f"lattice {100 * vf:.0f} %", res, wall))
+    wy = 3e-4 if args.quick else 6e-4
+    head = (f"{'case':<24s} {'fibers':>6s} {'gen s':>6s} {'steps':>6s} {'fiber-steps/s':>12s} {'steps/strain':>10s} "
+            f"{'%nbr':>6s} {'%cont':>6s} {'%solve':>6s} {'%upd':>6s} {'cg/step':>7s} {'gap/d':>8s}")
+    out = [f"# python benchmarks/dem.py{' --quick' if args.quick else ''}{' --table6' if args.table6 else ''}, "
+           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load before {os.getloadavg()}", head]
+    print("\n".join(out))
+    warm, _ = rve(0.05, (6e-4, 2e-4, 5e-4))   # compile the numba kernels outside the timings
+    run(warm, 0.002)
+
+    def case(label, vf, size):
+        r, t_gen = rve(vf, size)
+        if r is None:
+            out.append(f"{label:<24s} not generated: {t_gen}")
+        else:
+            res, wall = run(r, strain)
+            out.append(line(label, res, wall, t_gen))
         print(out[-1])
-    out.append("scaling with fiber count (lattice 18 %):")
+        return None if r is None else (res, wall)
+
+    for vf in (0.05, 0.18, 0.25, 0.30):
+        case(f"random {100 * vf:.0f} %", vf, (6e-4, wy, 5e-4))
+    out.append("scaling with fiber count (random 18 %, 600 x w x 500 um):")
     print(out[-1])
     rates = []
-    for n in ((300, 600, 1200) if args.quick else (500, 1500, 4000)):
-        x, p, size = lattice(0.18, n, rng)
-        res, wall = run(x, p, size, strain)
-        rates.append((res.stats["n_fibers"], res.stats["n_fibers"] * res.stats["steps"] / wall))
-        out.append(line(f"lattice 18 %, N ~ {n}", res, wall))
+    for w in ((1.5e-4, 3e-4, 6e-4) if args.quick else (1.5e-4, 3e-4, 6e-4, 1.2e-3)):
+        got = case(f"random 18 %, w {w * 1e6:.0f} um", 0.18, (6e-4, w, 5e-4))
+        if got is not None:
+            rates.append((got[0].stats["n_fibers"], got[0].stats["steps"] / strain,
+                          got[0].stats["n_fibers"] * got[0].stats["steps"] / got[1]))
+    if len(rates) >= 2:
+        n0, n1 = rates[0][0], rates[-1][0]
+        slope = np.log((n1 / rates[-1][2]) / (n0 / rates[0][2])) / np.log(n1 / n0)
+        out.append(f"cost per step ~ N^{slope:.2f} between {n0} and {n1} fibers")
         print(out[-1])
-    res18, wall18 = per_vf[0.18]
-    steps_per_strain = res18.stats["steps"] / strain
-    fs = rates[-1][1]
-    est = 13904 * steps_per_strain * 2.0 / fs
-    out.append(f"Table 6 estimate (13904 fibers, Hencky 2): {steps_per_strain:.0f} steps/strain x 2 x 13904 "
-               f"fibers / {fs:.0f} fiber-steps/s = {est:.0f} s ({est / 60:.1f} min; target 10 min)")
-    print(out[-1])
-    est2 = 13904 * rve_rate[0] * 2.0 / rve_rate[1]
-    out.append(f"same from the 5 % RVE run (random planar orientations, many contacts): {rve_rate[0]:.0f} "
-               f"steps/strain, {rve_rate[1]:.0f} fiber-steps/s -> {est2:.0f} s ({est2 / 60:.1f} min); both assume "
-               "fiber-steps/s stays flat up to 13904 fibers, which the scaling rows do not fully support")
-    print(out[-1])
+        n, sps, fs = rates[-1]
+        est = 13904 * sps * 2.0 / fs
+        out.append(f"Table 6 estimate (13904 fibers, Hencky 2): {sps:.0f} steps/strain x 2 x 13904 fibers / "
+                   f"{fs:.0f} fiber-steps/s = {est:.0f} s ({est / 60:.1f} min; target 10 min; assumes the "
+                   f"fiber-steps/s of {n} fibers holds at 13904)")
+        print(out[-1])
     if args.table6:
-        x, p, size = table6_lattice(rng)
-        res, wall = run(x, p, size, 0.2)
-        out.append(line("Table 6 size lattice", res, wall))
-        vf = len(x) * FIBER.volume / np.prod(size)
-        out.append(f"Table 6 size lattice (vf {vf:.3f}): {wall / res.stats['steps']:.2f} s/step; to Hencky 2 at "
-                   f"{res.stats['steps'] / 0.2:.0f} steps/strain: {2 * wall / 0.2:.0f} s")
-        print(out[-2])
-        print(out[-1])
-    import os
-
-    out.append(f"load average during the run: {os.getloadavg()} on 2 shared cores (timings inflated by other jobs)")
+        r, t_gen = rve(0.182, (6e-4, 5e-3, 5e-4))
+        res, wall = run(r, 0.2)
+        out.append(line("Table 6 RVE, strain 0.2", res, wall, t_gen))
+        out.append(f"Table 6 RVE: {wall / res.stats['steps']:.2f} s/step; to Hencky 2 at "
+                   f"{res.stats['steps'] / 0.2:.0f} steps/strain: {2 * wall / 0.2:.0f} s (the full run: "
+                   "benchmarks/dem_table6.py)")
+        print("\n".join(out[-2:]))
+    out.append(f"load average after the run: {os.getloadavg()} on 2 shared cores")
     print(out[-1])
-    dest = Path(__file__).resolve().parent / "results" / "dem.txt"
+    dest = Path(__file__).resolve().parent / "results" / ("dem_quick.txt" if args.quick else "dem.txt")
     dest.write_text("\n".join(out) + "\n")
 
 
