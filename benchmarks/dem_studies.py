@@ -2,7 +2,8 @@
 planar elongation for several rates, fiber lengths, volume fractions and viscosities.
 
 Run: ``python benchmarks/dem_studies.py --out out/dem_studies [--study rate length ...] [--quick]``
-(about 10-20 min on the shared 2-core machine for all four). Writes per run the virtual
+(on the shared 2-core machine: the length study about 27 min, 22.5 of them its 1500 um run of
+5500 fibers; the others about 10 min). Writes per run the virtual
 test outputs (CSV, layer CSV, PNG, VTK) under ``OUT/<study>/<label>/``, one plot per study
 (``OUT/<study>.png``: A11, A22, A33 over strain for each variant; for the random-RVE studies
 also each run's own fibers without interactions and the difference) and ``OUT/summary.csv``
@@ -25,7 +26,7 @@ Hencky strain 2). Differences to the paper, forced by size:
   2.5 % (phi l/d = 3.75) it packs in 19 s (5500 fibers). The region is the base case's in
   units of l (2.4 l x 1.6 l x 2 l, walls 0.8 l away; the x edge exceeds 2 (l + d + delta_lub
   + skin) at every length), random RVEs with the same generator settings for all lengths
-  (correlation length 3 l, no independent share), and 16 / 2 / 1 seeds (153 / 1564 / 5500
+  (correlation length 3 l, no independent share), and 16 / 2 / 1 seeds (153 / 1565 / 5500
   fibers each) pooled by fiber count. Each run is compared with its own fibers without
   interactions: Jeffery alone gives nearly the same A(t) for all three lengths (xi = 0.993,
   0.9991, 0.9997), so what differs is the interactions' share;
@@ -53,7 +54,7 @@ BASE = Path(__file__).resolve().parents[1] / "cases" / "dem" / "study_base.toml"
 #: the fiber-length study: one volume fraction for all lengths (the paper kept it constant), the
 #: base case's region shape and wall clearance in units of l, random RVEs (``method = "grow"``)
 #: with the same generator settings for all lengths, and several seeds for the shorter fibers
-#: (the region in units of l holds vf (l/d)^2 fibers: 153, 1564, 5500 here)
+#: (the region in units of l holds 9.8 vf (l/d)^2 fibers: 153, 1565, 5500 here)
 LENGTH_VF = 0.025
 LENGTH_SHAPE = (2.4, 1.6, 2.0)
 LENGTH_CLEARANCE = 0.8
