@@ -12,7 +12,7 @@ The script compares each RVE with its own fibers without interactions (exact Jef
 
 * the whole RVE: its t = 0 directions read from ``benchmarks/results/dem_table6/fibers_0000.vtu``
   and its DEM A(t) from ``orientation.csv`` there (the lead's run, not rerun here);
-* the slice (seed 1): generated as in the test and run to Hencky strain 2 (about 2-3 min
+* the slice (seed 1): generated as in the test and run to Hencky strain 2 (82 s at load 3.0-3.2
   here; ``--no-run`` skips it);
 * slices of seeds 1..``--seeds`` and whole RVEs are not run: only their free-fiber A11, to
   show the spread that few layers give.
