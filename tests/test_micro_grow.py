@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from moldfiber.micro import FiberSpec
-from moldfiber.micro.grow import chunk_pairs, correlated_orientations, grow_objective
+from moldfiber.micro.chunks import chunk_pairs
+from moldfiber.micro.correlated import correlated_orientations
+from moldfiber.micro.grow import grow_objective
 from moldfiber.micro.neighbours import find_pairs
 from moldfiber.micro.rve import generate_rve
 

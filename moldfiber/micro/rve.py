@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grow import correlated_orientations, grow_packing
+from .correlated import correlated_orientations
+from .grow import grow_packing
 from .layers import layered_start
 from .sam import migrate, wrap
 
