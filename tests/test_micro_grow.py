@@ -35,9 +35,11 @@ def test_chunk_pairs_match_the_cell_list_of_the_dynamics(rng):
     assert max(np.abs(ref[(u, v)] - w).max() for u, v, w in zip(a, b, c)) == 0.0
 
 
-def test_grow_objective_gradient_matches_finite_differences(rng):
+@pytest.mark.parametrize("align", [0.0, 2.0])
+def test_grow_objective_gradient_matches_finite_differences(rng, align):
     """Five overlap points per pair (closest points and the four ends), walls and the orientation
-    penalty: analytic gradient against central differences, with a nearly parallel overlapping pair."""
+    penalty, the alignment weight of overlapping pairs): analytic gradient against central differences,
+    with a nearly parallel overlapping pair."""
     n, hl, a, sep = 12, 1.0, 0.05, 0.3
     size, lo = np.array([2.2, 0.8, 0.6]), np.array([-1.1, -0.4, -0.3])
     per = np.array([0, 0, 0])
@@ -49,10 +51,10 @@ def test_grow_objective_gradient_matches_finite_differences(rng):
     i, j, s = find_pairs(x, q, hl, 0.5, lo, size, per.astype(bool), 0.0)
     At = np.diag([0.5, 0.2, 0.3])
     gx, gq = np.zeros_like(x), np.zeros_like(q)
-    E, worst = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq)
+    E, worst = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq, align)
     assert E > 0 and worst > 0.2  # the parallel pair overlaps deeply: the test is not empty
     g2x, g2q = np.zeros_like(x), np.zeros_like(q)
-    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)[0], x, q, gx, gq)
+    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, align)[0], x, q, gx, gq)
 
 
 def test_correlated_orientations_hit_the_tensor_and_align_locally(rng):

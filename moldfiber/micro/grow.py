@@ -35,8 +35,8 @@ import numpy as np
 
 from .._numba import jit
 from .chunks import chunk_pairs
-from .geometry import closest_params
-from .sam import add_overlap_point as _add_point, sam_objective, unit_rows, wrap
+from .geometry import closest_params_numpy
+from .sam import sam_objective, unit_rows, wrap
 
 log = logging.getLogger(__name__)
 
@@ -45,46 +45,102 @@ _N_MIN, _F_INC, _F_DEC, _ALPHA0, _F_ALPHA = 5, 1.1, 0.5, 0.1, 0.99
 
 
 @jit
-def grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq):
+def _closest(x, p, i, j, sx, sy, sz, hl):
+    """:func:`~moldfiber.micro.geometry.closest_params` of fiber i and the image ``x_j + sh`` of
+    fiber j, on scalars (no array views in the pair loop)."""
+    r0 = x[i, 0] - x[j, 0] - sx
+    r1 = x[i, 1] - x[j, 1] - sy
+    r2 = x[i, 2] - x[j, 2] - sz
+    b = p[i, 0] * p[j, 0] + p[i, 1] * p[j, 1] + p[i, 2] * p[j, 2]
+    c = p[i, 0] * r0 + p[i, 1] * r1 + p[i, 2] * r2
+    f = p[j, 0] * r0 + p[j, 1] * r1 + p[j, 2] * r2
+    den = 1.0 - b * b
+    if den > 1e-10:
+        s = min(max((b * f - c) / den, -hl), hl)
+    else:  # parallel: the middle of the overlap of the two projections
+        s = min(max(0.5 * (max(-hl, -c - hl) + min(hl, -c + hl)), -hl), hl)
+    t = b * s + f
+    if t < -hl:
+        t = -hl
+        s = min(max(b * t - c, -hl), hl)
+    elif t > hl:
+        t = hl
+        s = min(max(b * t - c, -hl), hl)
+    return s, t
+
+
+@jit
+def _point(x, p, i, j, sx, sy, sz, s, t, sep, w, gx, gp):
+    """Add ``w`` times the gradient of ``(sep - |x_i + s p_i - x_j - sh - t p_j|)_+^2`` at fixed
+    s, t (optimal or an end, so their variation does not enter); returns (overlap^2, overlap)."""
+    d0 = x[i, 0] + s * p[i, 0] - x[j, 0] - sx - t * p[j, 0]
+    d1 = x[i, 1] + s * p[i, 1] - x[j, 1] - sy - t * p[j, 1]
+    d2 = x[i, 2] + s * p[i, 2] - x[j, 2] - sz - t * p[j, 2]
+    dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    ov = sep - dist
+    if ov <= 0.0:
+        return 0.0, ov
+    if dist < 1e-9 * sep:  # coincident points: push along the common normal (any unit vector)
+        d0 = p[i, 1] * p[j, 2] - p[i, 2] * p[j, 1]
+        d1 = p[i, 2] * p[j, 0] - p[i, 0] * p[j, 2]
+        d2 = p[i, 0] * p[j, 1] - p[i, 1] * p[j, 0]
+        dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if dist < 1e-9:
+            d0, d1, d2 = p[i, 1], -p[i, 0], (0.0 if abs(p[i, 2]) < 0.9 else 1.0)
+            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    c = -2.0 * w * ov / dist
+    for k, dk in ((0, d0), (1, d1), (2, d2)):
+        gx[i, k] += c * dk
+        gx[j, k] -= c * dk
+        gp[i, k] += s * c * dk
+        gp[j, k] -= t * c * dk
+    return ov * ov, ov
+
+
+@jit
+def grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq, align=0.0):
     """The SAM objective of :func:`~moldfiber.micro.sam.sam_objective` (walls, orientation
     penalty) with five overlap points per pair: the closest points and each fiber end against
     the other fiber. Zero exactly when no axis distance is below ``sep`` (every term is a
     distance between points of the two axes, the closest pair among them); the end terms
     make the energy of nearly parallel pairs smooth (with the closest points alone, the
     overlap sits at one end or the other and its gradient flips as the pair turns).
-    Fills gx, gq (q need not be unit); returns (E, largest overlap or wall penetration)."""
+    Each overlapping pair's energy is weighted by ``1 + align (1 - (p_i . p_j)^2)``: a torque
+    that turns crossing, overlapping fibers towards each other (a pair crossing at both
+    midpoints has no lever arm otherwise); it vanishes with the overlap, so the zero set is
+    unchanged. Fills gx, gq (q need not be unit); returns (E, largest overlap or wall
+    penetration)."""
     n = x.shape[0]
     e0 = np.empty(0, np.int64)
     E, worst = sam_objective(x, q, e0, e0, np.empty((0, 3)), hl, a, sep, lo, size, periodic, A_target, lam,
                              gx, gq)
     p, qn = unit_rows(q)
     gp = np.zeros_like(q)
-    dv = np.empty(3)
-    cj = np.empty(3)
     for m in range(pi.shape[0]):
         i = pi[m]
         j = pj[m]
-        sh = ps[m]
-        for k in range(3):
-            cj[k] = x[j, k] + sh[k]
-        s, t = closest_params(x[i], p[i], cj, p[j], hl)
-        e, ov = _add_point(x, p, i, j, sh, s, t, sep, gx, gp, dv)
+        sx, sy, sz = ps[m, 0], ps[m, 1], ps[m, 2]
+        s, t = _closest(x, p, i, j, sx, sy, sz, hl)
+        b = p[i, 0] * p[j, 0] + p[i, 1] * p[j, 1] + p[i, 2] * p[j, 2]
+        w = 1.0 + align * (1.0 - b * b)
+        e, ov = _point(x, p, i, j, sx, sy, sz, s, t, sep, w, gx, gp)
         if ov <= 0.0:
             continue  # the closest points do not overlap: no other pair of points does
-        E += e
         worst = max(worst, ov)
         for end in (-hl, hl):
             # end of i against j, and end of j against i
-            c = 0.0
-            for k in range(3):
-                c += (x[i, k] + end * p[i, k] - cj[k]) * p[j, k]
-            e, ov = _add_point(x, p, i, j, sh, end, min(max(c, -hl), hl), sep, gx, gp, dv)
-            E += e
-            c = 0.0
-            for k in range(3):
-                c += (cj[k] + end * p[j, k] - x[i, k]) * p[i, k]
-            e, ov = _add_point(x, p, i, j, sh, min(max(c, -hl), hl), end, sep, gx, gp, dv)
-            E += e
+            c = ((x[i, 0] + end * p[i, 0] - x[j, 0] - sx) * p[j, 0] + (x[i, 1] + end * p[i, 1] - x[j, 1] - sy) * p[j, 1]
+                 + (x[i, 2] + end * p[i, 2] - x[j, 2] - sz) * p[j, 2])
+            e += _point(x, p, i, j, sx, sy, sz, end, min(max(c, -hl), hl), sep, w, gx, gp)[0]
+            c = ((x[j, 0] + sx + end * p[j, 0] - x[i, 0]) * p[i, 0] + (x[j, 1] + sy + end * p[j, 1] - x[i, 1]) * p[i, 1]
+                 + (x[j, 2] + sz + end * p[j, 2] - x[i, 2]) * p[i, 2])
+            e += _point(x, p, i, j, sx, sy, sz, min(max(c, -hl), hl), end, sep, w, gx, gp)[0]
+        E += w * e
+        # d w / d p_i = -2 align b p_j (and i <-> j)
+        c = -2.0 * align * b * e
+        for k in range(3):
+            gp[i, k] += c * p[j, k]
+            gp[j, k] += c * p[i, k]
     for i in range(n):
         pg = p[i, 0] * gp[i, 0] + p[i, 1] * gp[i, 1] + p[i, 2] * gp[i, 2]
         for k in range(3):
@@ -94,7 +150,7 @@ def grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, l
 
 @jit
 def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic, A_target, lam, state,
-          max_iter, cut, tol, grow_rms, x_ref, q_ref, gx, gq):
+          max_iter, cut, tol, grow_rms, x_ref, q_ref, gx, gq, align):
     """FIRE iterations on centres x and unit directions q (N, 3), in place, with growth of the
     separation ``sep``; ``state`` = [dt, alpha, n_pos, g, iterations since growth] (float64, in
     place). Variables are scaled to u = x/d, w = q hl/d (a unit change of w moves an end by d).
@@ -107,7 +163,7 @@ def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic
     worst = 0.0
     E = 0.0
     for it in range(max_iter):
-        E, worst = grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq)
+        E, worst = grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq, align)
         if sep >= sep_final and worst <= tol:
             state[0], state[1], state[2], state[3], state[4] = dt, alpha, npos, g, since
             return 0, it, sep, worst, E
@@ -173,7 +229,8 @@ def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic
 
 
 def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, tol, grow_rms=0.02, sep_start=0.03,
-                 skin=None, max_iter=200_000, g=2e-3, stall=4000, stats=None):
+                 skin=None, max_iter=200_000, g=2e-3, stall=4000, stats=None, align=0.0, window=2000, progress=2e-3,
+                 backoff=0.03, max_recoveries=0, check=500):
     """Migrate centres x and directions p (N, 3) (region ``[lo, lo + size]``) while the pair
     separation grows from ``sep_start * sep_final`` to ``sep_final``; see the module doc.
 
@@ -182,10 +239,19 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
         per fiber is below ``(grow_rms sep)^2``, -.
     skin : Verlet skin, m (default d); stall : iterations without growth (or, at the final
         separation, without clearing) after which the packing counts as jammed.
+    align : the alignment weight of overlapping pairs in :func:`grow_objective`, -.
+    window, progress : jammed also when the separation grew by less than the factor
+        ``1 + progress`` (at the final separation: the largest overlap fell by less than the
+        share ``progress * 50``) over the last ``window`` iterations.
+    backoff, max_recoveries : on a jam, up to ``max_recoveries`` times, the fiber of each
+        overlapping pair with the larger total overlap is turned to the principal direction
+        of its overlapping partners (:func:`turn_jammed`) and the separation backs off by the
+        share ``backoff``; then the growth resumes.
 
     Returns (x, p, worst, sep): ``worst`` the largest remaining overlap or wall penetration
     relative to the separation reached, ``sep`` the separation reached (< sep_final when
-    ``max_iter`` ran out: the packing jammed)."""
+    ``max_iter`` ran out: the packing jammed); ``stats`` gets iterations, pair searches,
+    recoveries and the fibers turned."""
     x = np.ascontiguousarray(x, float).copy()
     q = np.ascontiguousarray(p, float).copy()
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -198,22 +264,71 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
     sep = sep_start * sep_final
     total = 0
     stats = {} if stats is None else stats
-    stats.setdefault("iterations", 0)
-    stats.setdefault("pair_searches", 0)
+    for k in ("iterations", "pair_searches", "recoveries", "turned"):
+        stats.setdefault(k, 0)
     worst = np.inf
+    history = []  # (iterations, separation, largest overlap) after each chunk
+    rebuild = True
     while total < max_iter:
-        x = wrap(x, lo, size, per)
-        cut = min(sep, sep_final) + skin
-        i, j, s = chunk_pairs(x, q, hl, cut, lo, size, per)
-        stats["pair_searches"] += 1
+        if rebuild:
+            x = wrap(x, lo, size, per)
+            cut = min(sep, sep_final) + skin
+            i, j, s = chunk_pairs(x, q, hl, cut, lo, size, per)
+            x_ref, q_ref = x.copy(), q.copy()
+            stats["pair_searches"] += 1
         status, its, sep, worst, E = _fire(x, q, vx, vq, i, j, s, hl, a, d, sep, sep_final, lo, size,
-                                           per.astype(np.int64), A_target, lam, state, max_iter - total,
-                                           cut, tol, grow_rms, x.copy(), q.copy(), gx, gq)
+                                           per.astype(np.int64), A_target, lam, state, min(max_iter - total, check),
+                                           cut, tol, grow_rms, x_ref, q_ref, gx, gq, float(align))
+        rebuild = status == 1
         total += its
         stats["iterations"] += its
-        if stats["pair_searches"] % 5 == 0:
-            log.info("grow: separation %.4f d, %d iterations, %d pairs, largest overlap %.3g d, E %.3g d^2",
-                     sep / d, total, len(i), worst / d, E / d**2)
-        if status == 0 or state[4] > stall:  # done, or no growth (or no clearing) for ``stall`` iterations
+        if status == 0:
             break
+        history.append((total, sep, worst))
+        old = [h for h in history if h[0] <= total - window]
+        jammed = state[4] > stall
+        if old:
+            t0, s0, w0 = old[-1]
+            if sep < sep_final:
+                jammed |= sep < s0 * (1.0 + progress)
+            else:
+                jammed |= s0 >= sep_final and worst > (1.0 - 50.0 * progress) * w0
+        if total // check % 10 == 0 or jammed:
+            log.info("grow: separation %.4f d, %d iterations, %d pairs, largest overlap %.3g d, E %.3g d^2%s",
+                     sep / d, total, len(i), worst / d, E / d**2, ", jammed" if jammed else "")
+        if jammed:
+            if stats["recoveries"] >= max_recoveries:
+                break
+            x = wrap(x, lo, size, per)
+            stats["turned"] += turn_jammed(x, q, hl, sep, lo, size, per, tol)
+            stats["recoveries"] += 1
+            sep *= 1.0 - backoff
+            vx[:] = 0.0
+            vq[:] = 0.0
+            state[:] = [0.05, _ALPHA0, 0.0, g, 0.0]
+            history = []
+            rebuild = True
     return wrap(x, lo, size, per), q, worst, sep
+
+
+def turn_jammed(x, q, hl, sep, lo, size, periodic, tol):
+    """Turn, in place, the fiber of each pair overlapping by more than ``tol`` (axis distance
+    below ``sep - tol``) with the larger total overlap to the principal direction of its
+    overlapping partners (eigenvector of ``sum_partners ov p p``, the sign of its own
+    direction kept): a fiber crossing a bundle turns into it. Returns the number turned."""
+    i, j, s = chunk_pairs(x, q, hl, sep - tol, lo, size, periodic)
+    if len(i) == 0:
+        return 0
+    cj = x[j] + s
+    u, v = closest_params_numpy(x[i], q[i], cj, q[j], hl)
+    ov = sep - np.linalg.norm(x[i] + u[:, None] * q[i] - cj - v[:, None] * q[j], axis=1)
+    load = np.bincount(i, ov, len(x)) + np.bincount(j, ov, len(x))
+    first = load[i] >= load[j]
+    turn, other = np.where(first, i, j), np.where(first, j, i)
+    Q = np.zeros((len(x), 3, 3))
+    np.add.at(Q, turn, ov[:, None, None] * q[other][:, :, None] * q[other][:, None, :])
+    ids = np.unique(turn)
+    director = np.linalg.eigh(Q[ids])[1][:, :, -1]
+    director *= np.where(np.einsum("ij,ij->i", director, q[ids]) < 0.0, -1.0, 1.0)[:, None]
+    q[ids] = director
+    return len(ids)

@@ -92,7 +92,7 @@ class RVE:
 
 def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True), seed=0,
                  min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30,
-                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000):
+                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000, max_recoveries=20):
     """Overlap-free fibers at a volume fraction and orientation tensor, reproducible from ``seed``.
 
     Sequential addition and migration in the spirit of Schneider (2017): the fibers are
@@ -172,7 +172,8 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
                                "n_layers, or lower volume_fraction")
         return _finish(x, p, size, periodic, fiber, n, dA, stats)
     if method == "grow":
-        return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction)
+        return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction,
+                     max_recoveries)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
     s0 = max((volume_fraction / start_fraction) ** (1.0 / 3.0), 1.0)
@@ -221,7 +222,7 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     return _finish(x, p, size, periodic, fiber, n, dA, stats)
 
 
-def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction):
+def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction, max_recoveries):
     """``method="grow"`` of :func:`generate_rve` (see :mod:`moldfiber.micro.grow`)."""
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     if not xi > 0.0 or not 0.0 <= beta <= 1.0:
@@ -235,7 +236,8 @@ def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol,
     stats = dict(iterations=0, pair_searches=0, stages=1)
     x, p, worst, sep = grow_packing(x, p, lo=-0.5 * size + margin, size=size - 2.0 * margin, periodic=periodic,
                                     hl=hl, a=a, sep_final=d + gap, A_target=A, lam=lam, tol=0.5 * gap,
-                                    grow_rms=0.01, max_iter=max_iter, stats=stats)
+                                    grow_rms=0.01, max_iter=max_iter, stats=stats,
+                                    max_recoveries=max_recoveries)
     x = wrap(x + 0.0, -0.5 * size, size, periodic)
     dA = np.abs(p.T @ p / n - A).max()
     if sep < d + gap or worst > 0.5 * gap:
