@@ -13,6 +13,9 @@ called from two threads at once.
 import numba
 
 jit = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)
+#: small helpers called per pair from a kernel, inlined into it (numba IR): a call of a compiled
+#: function that takes arrays costs their reference counting, about 100 ns, more than the helper
+ijit = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True, inline="always")
 
 
 def pjit(func):

@@ -6,7 +6,7 @@ import pytest
 from moldfiber.micro import FiberSpec
 from moldfiber.micro.chunks import chunk_pairs
 from moldfiber.micro.correlated import correlated_orientations
-from moldfiber.micro.grow import grow_objective
+from moldfiber.micro.grow import grow_objective, turn_jammed
 from moldfiber.micro.neighbours import find_pairs
 from moldfiber.micro.rve import generate_rve
 
@@ -54,7 +54,10 @@ def test_grow_objective_gradient_matches_finite_differences(rng, align):
     E, worst = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq, align)
     assert E > 0 and worst > 0.2  # the parallel pair overlaps deeply: the test is not empty
     g2x, g2q = np.zeros_like(x), np.zeros_like(q)
-    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, align)[0], x, q, gx, gq)
+    E0 = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, 0.0)[0]
+    assert (E > 1.02 * E0) if align else (E == E0), (E, E0)  # the weight acts on crossing pairs
+    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, align)[0],
+                    x, q, gx, gq)
 
 
 def test_correlated_orientations_hit_the_tensor_and_align_locally(rng):
@@ -115,3 +118,20 @@ def test_grown_rve_reaches_25_percent_planar_between_walls():
     assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
     assert _parallel_neighbour_share(rve, FIBER) < 0.3
+
+
+def test_turn_jammed_turns_the_crossing_fiber_into_the_bundle():
+    """A fiber crossing a bundle of three parallel fibers (along z, 3 d apart in x) at 78.5 degrees,
+    0.5 d off their plane, overlaps each by 0.5 d at separation d: its total overlap is the
+    largest, so it alone turns, exactly onto the bundle direction (the principal direction of
+    its partners), its sign kept; pairs overlapping by less than tol are left alone."""
+    hl, d = 1.0, 0.1
+    x = np.array([[-0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, -0.0995, 0.5]])
+    p = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [-np.cos(0.2), 0.0, np.sin(0.2)],
+                  [1.0, 0.0, 0.0]])  # fiber 4 overlaps the bundle by 0.005 d only: below tol
+    lo, size = np.array([-2.0, -1.0, -2.0]), np.array([4.0, 2.0, 4.0])
+    q = p.copy()
+    n = turn_jammed(x, q, hl, d, lo, size, np.array([False, False, False]), 0.01 * d)
+    assert n == 1
+    assert np.array_equal(np.delete(q, 3, axis=0), np.delete(p, 3, axis=0))
+    assert np.allclose(q[3], [0.0, 0.0, 1.0], atol=1e-12), q[3]  # p3 . e_z > 0: the sign is kept

@@ -33,7 +33,7 @@ import logging
 
 import numpy as np
 
-from .._numba import jit
+from .._numba import ijit, jit
 from .chunks import chunk_pairs
 from .geometry import closest_params_numpy
 from .sam import sam_objective, unit_rows, wrap
@@ -44,7 +44,7 @@ log = logging.getLogger(__name__)
 _N_MIN, _F_INC, _F_DEC, _ALPHA0, _F_ALPHA = 5, 1.1, 0.5, 0.1, 0.99
 
 
-@jit
+@ijit
 def _closest(x, p, i, j, sx, sy, sz, hl):
     """:func:`~moldfiber.micro.geometry.closest_params` of fiber i and the image ``x_j + sh`` of
     fiber j, on scalars (no array views in the pair loop)."""
@@ -69,7 +69,7 @@ def _closest(x, p, i, j, sx, sy, sz, hl):
     return s, t
 
 
-@jit
+@ijit
 def _point(x, p, i, j, sx, sy, sz, s, t, sep, w, gx, gp):
     """Add ``w`` times the gradient of ``(sep - |x_i + s p_i - x_j - sh - t p_j|)_+^2`` at fixed
     s, t (optimal or an end, so their variation does not enter); returns (overlap^2, overlap)."""
@@ -121,11 +121,14 @@ def grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, l
         j = pj[m]
         sx, sy, sz = ps[m, 0], ps[m, 1], ps[m, 2]
         s, t = _closest(x, p, i, j, sx, sy, sz, hl)
+        d0 = x[i, 0] + s * p[i, 0] - x[j, 0] - sx - t * p[j, 0]
+        d1 = x[i, 1] + s * p[i, 1] - x[j, 1] - sy - t * p[j, 1]
+        d2 = x[i, 2] + s * p[i, 2] - x[j, 2] - sz - t * p[j, 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 >= sep * sep:
+            continue  # the closest points do not overlap: no other pair of points does (most pairs: no call)
         b = p[i, 0] * p[j, 0] + p[i, 1] * p[j, 1] + p[i, 2] * p[j, 2]
         w = 1.0 + align * (1.0 - b * b)
         e, ov = _point(x, p, i, j, sx, sy, sz, s, t, sep, w, gx, gp)
-        if ov <= 0.0:
-            continue  # the closest points do not overlap: no other pair of points does
         worst = max(worst, ov)
         for end in (-hl, hl):
             # end of i against j, and end of j against i

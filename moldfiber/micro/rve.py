@@ -242,10 +242,11 @@ def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol,
     dA = np.abs(p.T @ p / n - A).max()
     if sep < d + gap or worst > 0.5 * gap:
         reached = volume_fraction * ((sep - worst) / (d + gap)) ** 2
-        raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d with overlaps of up to "
-                           f"{worst / d:.3g} d after {stats['iterations']} iterations (about {reached:.3g} of the "
-                           f"volume fraction {volume_fraction:.3g} reached); lower volume_fraction, raise xi or "
-                           "max_iter, or use method='layers'")
+        raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d (target "
+                           f"{(d + gap) / d:.4f} d) with overlaps of up to {worst / d:.3g} d after "
+                           f"{stats['iterations']} iterations and {stats['recoveries']} jam recoveries ({stats['turned']} fibers turned; about "
+                           f"{reached:.3g} of the volume fraction {volume_fraction:.3g} reached); raise max_iter or "
+                           "max_recoveries, raise xi, lower volume_fraction, or use method='layers'")
     if dA >= a_tol:
         raise RuntimeError(f"RVE generation (grow): |A - target| = {dA:.3g} >= a_tol = {a_tol}; raise a_tol")
     stats["separation"] = float(sep)
