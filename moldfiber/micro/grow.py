@@ -19,8 +19,15 @@ fibers align locally as the packing densifies (a random, locally nematic
 structure). Uncorrelated random directions jam (about 16 % at l/d = 25 between
 walls): a random planar mat of rods has a contact-limited density of a few d/l.
 So the directions start locally aligned, from a smooth random field with
-correlation length ``xi`` (:func:`~moldfiber.micro.correlated.correlated_orientations`; the fiber's own
-direction distribution is unchanged, and ``mean(p p) = A`` holds to round-off).
+correlation length ``xi`` (:func:`~moldfiber.micro.correlated.correlated_orientations`;
+the fiber's own direction distribution is unchanged, and ``mean(p p) = A`` holds
+to round-off). Where the field turns fast, fibers cross at 70-90 degrees and the
+growth jams (seen at 25 %: hundreds of such pairs, overlaps of 0.05-0.09 d, in
+the middle of both fibers, where overlaps exert no torque). Jam recovery
+(:func:`turn_jammed`): when the separation stops growing (or, at its final
+value, the largest overlap stops falling), the worse fiber of each deeply
+overlapping pair turns into the principal direction of its partners and the
+separation backs off a few percent; the orientation penalty then restores A.
 
 References
 ----------
@@ -233,7 +240,7 @@ def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic
 
 def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, tol, grow_rms=0.02, sep_start=0.03,
                  skin=None, max_iter=200_000, g=2e-3, stall=4000, stats=None, align=0.0, window=2000, progress=2e-3,
-                 backoff=0.03, max_recoveries=0, check=500):
+                 backoff=0.03, max_recoveries=0, check=500, turn_share=0.0):
     """Migrate centres x and directions p (N, 3) (region ``[lo, lo + size]``) while the pair
     separation grows from ``sep_start * sep_final`` to ``sep_final``; see the module doc.
 
@@ -303,7 +310,7 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
             if stats["recoveries"] >= max_recoveries:
                 break
             x = wrap(x, lo, size, per)
-            stats["turned"] += turn_jammed(x, q, hl, sep, lo, size, per, tol)
+            stats["turned"] += turn_jammed(x, q, hl, sep, lo, size, per, tol, turn_share)
             stats["recoveries"] += 1
             sep *= 1.0 - backoff
             vx[:] = 0.0
@@ -314,9 +321,10 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
     return wrap(x, lo, size, per), q, worst, sep
 
 
-def turn_jammed(x, q, hl, sep, lo, size, periodic, tol):
-    """Turn, in place, the fiber of each pair overlapping by more than ``tol`` (axis distance
-    below ``sep - tol``) with the larger total overlap to the principal direction of its
+def turn_jammed(x, q, hl, sep, lo, size, periodic, tol, share=0.0):
+    """Turn, in place, the fiber of each pair overlapping by more than ``tol`` and the share
+    ``share`` of the largest overlap (axis distance below ``sep - tol``) with the larger total
+    overlap to the principal direction of its
     overlapping partners (eigenvector of ``sum_partners ov p p``, the sign of its own
     direction kept): a fiber crossing a bundle turns into it. Returns the number turned."""
     i, j, s = chunk_pairs(x, q, hl, sep - tol, lo, size, periodic)
@@ -325,6 +333,8 @@ def turn_jammed(x, q, hl, sep, lo, size, periodic, tol):
     cj = x[j] + s
     u, v = closest_params_numpy(x[i], q[i], cj, q[j], hl)
     ov = sep - np.linalg.norm(x[i] + u[:, None] * q[i] - cj - v[:, None] * q[j], axis=1)
+    keep = ov > max(tol, share * ov.max())
+    i, j, ov = i[keep], j[keep], ov[keep]
     load = np.bincount(i, ov, len(x)) + np.bincount(j, ov, len(x))
     first = load[i] >= load[j]
     turn, other = np.where(first, i, j), np.where(first, j, i)

@@ -92,7 +92,7 @@ class RVE:
 
 def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True), seed=0,
                  min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30,
-                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000, max_recoveries=20):
+                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000, max_recoveries=4, attempts=3):
     """Overlap-free fibers at a volume fraction and orientation tensor, reproducible from ``seed``.
 
     Sequential addition and migration in the spirit of Schneider (2017): the fibers are
@@ -173,7 +173,7 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         return _finish(x, p, size, periodic, fiber, n, dA, stats)
     if method == "grow":
         return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction,
-                     max_recoveries)
+                     max_recoveries, attempts)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
     s0 = max((volume_fraction / start_fraction) ** (1.0 / 3.0), 1.0)
@@ -222,31 +222,41 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     return _finish(x, p, size, periodic, fiber, n, dA, stats)
 
 
-def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction, max_recoveries):
+def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction, max_recoveries,
+          attempts):
     """``method="grow"`` of :func:`generate_rve` (see :mod:`moldfiber.micro.grow`)."""
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     if not xi > 0.0 or not 0.0 <= beta <= 1.0:
         raise ValueError(f"generate_rve(method='grow'): need xi > 0 and 0 <= beta <= 1, got xi={xi!r}, beta={beta!r}")
-    x = (rng.uniform(size=(n, 3)) - 0.5) * size
-    p = correlated_orientations(A, x, size, periodic, xi * fiber.length, beta, rng)
-    ext = np.where(periodic, 0.0, np.minimum(hl * np.abs(p) + a, 0.5 * size))
-    x = np.clip(x, -0.5 * size + ext, 0.5 * size - ext)  # both ends inside the walls
     # aim at d + gap with the walls gap further in; accept overlaps up to gap/2
     margin = np.where(periodic, 0.0, gap)
-    stats = dict(iterations=0, pair_searches=0, stages=1)
-    x, p, worst, sep = grow_packing(x, p, lo=-0.5 * size + margin, size=size - 2.0 * margin, periodic=periodic,
-                                    hl=hl, a=a, sep_final=d + gap, A_target=A, lam=lam, tol=0.5 * gap,
-                                    grow_rms=0.01, max_iter=max_iter, stats=stats,
-                                    max_recoveries=max_recoveries)
+    stats = dict(iterations=0, pair_searches=0, stages=1, attempts=0)
+    for _ in range(attempts):
+        # a jam that survives max_recoveries recoveries: a new start (the same rng: reproducible)
+        x = (rng.uniform(size=(n, 3)) - 0.5) * size
+        p = correlated_orientations(A, x, size, periodic, xi * fiber.length, beta, rng)
+        ext = np.where(periodic, 0.0, np.minimum(hl * np.abs(p) + a, 0.5 * size))
+        x = np.clip(x, -0.5 * size + ext, 0.5 * size - ext)  # both ends inside the walls
+        stats["attempts"] += 1
+        stats["recoveries"] = 0
+        x, p, worst, sep = grow_packing(x, p, lo=-0.5 * size + margin, size=size - 2.0 * margin, periodic=periodic,
+                                        hl=hl, a=a, sep_final=d + gap, A_target=A, lam=lam, tol=0.5 * gap,
+                                        grow_rms=0.01, max_iter=max_iter, stats=stats, skin=1.5 * d,
+                                        max_recoveries=max_recoveries)
+        if sep >= d + gap and worst <= 0.5 * gap:
+            break
+        log.info("RVE generation (grow): attempt %d jammed at %.4f d with overlaps of %.3g d", stats["attempts"],
+                 sep / d, worst / d)
     x = wrap(x + 0.0, -0.5 * size, size, periodic)
     dA = np.abs(p.T @ p / n - A).max()
     if sep < d + gap or worst > 0.5 * gap:
         reached = volume_fraction * ((sep - worst) / (d + gap)) ** 2
         raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d (target "
                            f"{(d + gap) / d:.4f} d) with overlaps of up to {worst / d:.3g} d after "
-                           f"{stats['iterations']} iterations and {stats['recoveries']} jam recoveries ({stats['turned']} fibers turned; about "
-                           f"{reached:.3g} of the volume fraction {volume_fraction:.3g} reached); raise max_iter or "
-                           "max_recoveries, raise xi, lower volume_fraction, or use method='layers'")
+                           f"{stats['iterations']} iterations in {stats['attempts']} attempts (the last with "
+                           f"{stats['recoveries']} jam recoveries; {stats['turned']} fibers turned in all); about "
+                           f"{reached:.3g} of the volume fraction {volume_fraction:.3g} reached); raise attempts, "
+                           "max_iter or max_recoveries, raise xi, lower volume_fraction, or use method='layers'")
     if dA >= a_tol:
         raise RuntimeError(f"RVE generation (grow): |A - target| = {dA:.3g} >= a_tol = {a_tol}; raise a_tol")
     stats["separation"] = float(sep)
