@@ -102,22 +102,45 @@ def test_grown_rve_18_percent_planar_between_walls_is_random_and_reproducible():
 
 
 def test_grow_names_the_jam():
-    with pytest.raises(RuntimeError, match="jammed at a separation"):
+    """A capped run fails with a message that says how far it got and what to change."""
+    with pytest.raises(RuntimeError, match=r"jammed at a separation of 0\.\d+ d \(target 1\.0200 d\).*"
+                                           r"in 1 attempt\(s\).*raise attempts"):
         generate_rve(fiber=FIBER, size=(6e-4, 3e-4, 5e-4), volume_fraction=0.3, A=A_PLANAR,
-                     periodic=(True, False, False), seed=1, method="grow", max_iter=3000)
+                     periodic=(True, False, False), seed=1, method="grow", max_iter=3000, attempts=1)
+
+
+def _neighbour_cos2(rve, fiber, cut=1.5):
+    """Mean cos^2 of the angle between fibers closer than ``cut`` d (uncorrelated: |A|^2)."""
+    i, j, _ = chunk_pairs(rve.x, rve.p, fiber.length / 2, cut * fiber.diameter, rve.lo, rve.size, rve.periodic)
+    return np.mean(np.einsum("ij,ij->i", rve.p[i], rve.p[j]) ** 2)
+
+
+BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, False, False), method="grow")
 
 
 @pytest.mark.slow
-def test_grown_rve_reaches_25_percent_planar_between_walls():
-    """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um (about 35 s):
-    no axis distance below 1.01 d over all 2.6e6 pairs, ends inside the walls, A within 2e-3.
-    Seed-dependent: seed 2 jams at 1.02 d with overlaps of 0.05 d (the RuntimeError says so)."""
-    rve = generate_rve(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=0.25, A=A_PLANAR,
-                       periodic=(True, False, False), seed=1, method="grow")
-    assert len(rve.x) > 2000
+@pytest.mark.parametrize("seed", range(5))
+def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
+    """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um, seeds 0-4
+    (8-150 s each at load 3 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
+    no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
+    inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
+    neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
+    rve = generate_rve(volume_fraction=0.25, seed=seed, **BIG)
+    assert len(rve.x) == 2292
     assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
-    assert _parallel_neighbour_share(rve, FIBER) < 0.3
+    share, c2 = _parallel_neighbour_share(rve, FIBER), _neighbour_cos2(rve, FIBER)
+    assert share < 0.1 and 0.5 < c2 < 0.9, (share, c2)
+
+
+@pytest.mark.slow
+def test_grown_rve_25_percent_is_reproducible_through_a_jam_recovery():
+    """Seed 1 jams once at 25 % and recovers (fibers turned): the same packing from the same seed."""
+    rve = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    assert rve.stats["recoveries"] >= 1 and rve.stats["turned"] > 0  # the recovery path is exercised
+    again = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    assert np.array_equal(rve.x, again.x) and np.array_equal(rve.p, again.p)
 
 
 def test_turn_jammed_turns_the_crossing_fiber_into_the_bundle():

@@ -124,9 +124,11 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         :func:`~moldfiber.micro.layers.layered_start`) or ``"grow"`` (:mod:`moldfiber.micro.grow`:
         random centres in the final region, locally aligned random directions with correlation
         length ``xi`` fiber lengths and independent share ``beta``, then FIRE migration while the
-        separation grows to ``d + min_gap``; a random packing, 18-25 % between walls at l/d = 25
-        depending on seed and box (at l/d = 50, 18.2 % jams at 0.36 d);
-        ``max_iter`` caps its iterations).
+        separation grows to ``d + min_gap``, with up to ``max_recoveries`` jam recoveries (the
+        worse fiber of each deep overlap turned into its partners' direction) and, when the jam
+        persists, up to ``attempts`` new starts from the same generator; ``max_iter`` caps the
+        iterations of each attempt; a random packing, 25 % between walls at l/d = 25 for seeds
+        0-4 in 600 x 600 x 500 um; at l/d = 50, 18.2 % jams at 0.36 d).
 
     Returns
     -------
@@ -253,7 +255,7 @@ def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol,
         reached = volume_fraction * ((sep - worst) / (d + gap)) ** 2
         raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d (target "
                            f"{(d + gap) / d:.4f} d) with overlaps of up to {worst / d:.3g} d after "
-                           f"{stats['iterations']} iterations in {stats['attempts']} attempts (the last with "
+                           f"{stats['iterations']} iterations in {stats['attempts']} attempt(s) (the last with "
                            f"{stats['recoveries']} jam recoveries; {stats['turned']} fibers turned in all); about "
                            f"{reached:.3g} of the volume fraction {volume_fraction:.3g} reached); raise attempts, "
                            "max_iter or max_recoveries, raise xi, lower volume_fraction, or use method='layers'")
