@@ -6,7 +6,8 @@ import pytest
 from moldfiber.micro import FiberSpec
 from moldfiber.micro.chunks import chunk_pairs
 from moldfiber.micro.correlated import correlated_orientations
-from moldfiber.micro.grow import grow_objective, turn_jammed
+from moldfiber.micro.grow import turn_jammed
+from moldfiber.micro.grow_energy import grow_objective
 from moldfiber.micro.neighbours import find_pairs
 from moldfiber.micro.rve import generate_rve
 
