@@ -123,7 +123,7 @@ BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, Fal
 @pytest.mark.parametrize("seed", range(5))
 def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
     """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um, seeds 0-4
-    (8-150 s each at load 3 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
+    (8-146 s each at load 3.3 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
     no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
     inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
     neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
@@ -142,6 +142,19 @@ def test_grown_rve_25_percent_is_reproducible_through_a_jam_recovery():
     assert rve.stats["recoveries"] >= 1 and rve.stats["turned"] > 0  # the recovery path is exercised
     again = generate_rve(volume_fraction=0.25, seed=1, **BIG)
     assert np.array_equal(rve.x, again.x) and np.array_equal(rve.p, again.p)
+
+
+@pytest.mark.slow
+def test_grown_rve_reaches_30_percent_planar_between_walls():
+    """30 % (seed Table 5's top fraction) at l/d = 25, 2750 fibers in 600 x 600 x 500 um, seed 1
+    (about 330 s at load 3.3: the growth jams first at 0.50 d; 11 recoveries carry it through):
+    the checks of the 25 % test; random: few parallel neighbour pairs, neighbour cos^2 < 0.9."""
+    rve = generate_rve(volume_fraction=0.30, seed=1, attempts=1, max_recoveries=60, max_iter=200_000, **BIG)
+    assert len(rve.x) == 2750
+    assert rve.volume_fraction == pytest.approx(0.30, rel=2.0 / len(rve.x))
+    _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
+    share, c2 = _parallel_neighbour_share(rve, FIBER), _neighbour_cos2(rve, FIBER)
+    assert share < 0.1 and 0.5 < c2 < 0.9, (share, c2)
 
 
 def test_turn_jammed_turns_the_crossing_fiber_into_the_bundle():
