@@ -6,7 +6,9 @@ Tables of the case file (all lengths m, rates 1/s, viscosity Pa s):
 * ``[fiber]``: fields of :class:`FiberSpec`;
 * ``[rve]``: ``size`` (fiber region x, y, z), ``volume_fraction``, ``A`` (3x3), ``seed``,
   ``wall_clearance`` (elongation: gap between the fiber region and each y wall, default 2e-4),
-  ``method`` ("sam", "grow" or "layers", see :func:`generate_rve`), ``n_layers`` (layers only);
+  ``method`` ("sam", "grow" or "layers", see :func:`generate_rve`), ``n_layers`` (layers only),
+  ``xi``, ``max_recoveries``, ``attempts``, ``max_iter`` (grow only; 30 %: ``attempts = 1``,
+  ``max_recoveries = 60``, ``max_iter = 200000``);
 * ``[flow]``: ``kind`` ("shear" or "elongation"), ``rate``, ``viscosity``, ``strain`` (imposed
   strain G t or Hencky e t), ``v_wall_min`` (elongation, optional);
 * ``[interactions]``: fields of :class:`InteractionParams`; ``[control]``: fields of :class:`StepControl`;
@@ -30,7 +32,9 @@ from .simulate import StepControl, simulate
 log = logging.getLogger(__name__)
 
 _TABLES = {"fiber", "rve", "flow", "interactions", "control", "output"}
-_RVE_KEYS = {"size", "volume_fraction", "A", "seed", "wall_clearance", "min_gap", "method", "n_layers"}
+_RVE_KEYS = {"size", "volume_fraction", "A", "seed", "wall_clearance", "min_gap", "method", "n_layers", "xi",
+             "max_recoveries", "attempts", "max_iter"}
+_GROW_KEYS = ("xi", "max_recoveries", "attempts", "max_iter")  # passed on to generate_rve when given
 _FLOW_KEYS = {"kind", "rate", "viscosity", "strain", "v_wall_min"}
 _OUT_KEYS = {"n_out", "n_layers", "vtk_every"}
 
@@ -86,6 +90,7 @@ def run_virtual_test(case, out_dir):
     size = np.asarray(rv["size"], float)
     t0 = time.perf_counter()
     gen = dict(method=rv.get("method", "sam"), n_layers=rv.get("n_layers"))
+    gen.update({k: rv[k] for k in _GROW_KEYS if k in rv})
     if fl["kind"] == "shear":
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv["volume_fraction"], A=np.asarray(rv["A"]),
                            periodic=(True, True, True), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"), **gen)
