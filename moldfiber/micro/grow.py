@@ -220,9 +220,10 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
 def turn_jammed(x, q, hl, sep, lo, size, periodic, tol, share=0.0):
     """Turn, in place, the fiber of each pair overlapping by more than ``tol`` and the share
     ``share`` of the largest overlap (axis distance below ``sep - tol``) with the larger total
-    overlap to the principal direction of its
-    overlapping partners (eigenvector of ``sum_partners ov p p``, the sign of its own
-    direction kept): a fiber crossing a bundle turns into it. Returns the number turned."""
+    overlap to the principal direction of its overlapping partners (eigenvector of
+    ``sum_partners ov p p``, the sign of its own direction kept): a fiber crossing a bundle
+    turns into it. Centres stay; the orientation penalty of the migration restores A.
+    Returns the number of fibers turned."""
     i, j, s = chunk_pairs(x, q, hl, sep - tol, lo, size, periodic)
     if len(i) == 0:
         return 0
@@ -231,6 +232,8 @@ def turn_jammed(x, q, hl, sep, lo, size, periodic, tol, share=0.0):
     ov = sep - np.linalg.norm(x[i] + u[:, None] * q[i] - cj - v[:, None] * q[j], axis=1)
     keep = ov > max(tol, share * ov.max())
     i, j, ov = i[keep], j[keep], ov[keep]
+    if len(i) == 0:
+        return 0
     load = np.bincount(i, ov, len(x)) + np.bincount(j, ov, len(x))
     first = load[i] >= load[j]
     turn, other = np.where(first, i, j), np.where(first, j, i)
