@@ -123,7 +123,7 @@ BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, Fal
 @pytest.mark.parametrize("seed", range(5))
 def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
     """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um, seeds 0-4
-    (8-146 s each at load 3.3 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
+    (8-95 s each at load 1 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
     no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
     inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
     neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
