@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from moldfiber.micro import FiberSpec
-from moldfiber.micro.grow import chunk_pairs, correlated_orientations, grow_objective
+from moldfiber.micro.chunks import chunk_pairs
+from moldfiber.micro.correlated import correlated_orientations
+from moldfiber.micro.grow import turn_jammed
+from moldfiber.micro.grow_energy import grow_objective
 from moldfiber.micro.neighbours import find_pairs
 from moldfiber.micro.rve import generate_rve
 
@@ -33,9 +36,11 @@ def test_chunk_pairs_match_the_cell_list_of_the_dynamics(rng):
     assert max(np.abs(ref[(u, v)] - w).max() for u, v, w in zip(a, b, c)) == 0.0
 
 
-def test_grow_objective_gradient_matches_finite_differences(rng):
+@pytest.mark.parametrize("align", [0.0, 2.0])
+def test_grow_objective_gradient_matches_finite_differences(rng, align):
     """Five overlap points per pair (closest points and the four ends), walls and the orientation
-    penalty: analytic gradient against central differences, with a nearly parallel overlapping pair."""
+    penalty, the alignment weight of overlapping pairs): analytic gradient against central differences,
+    with a nearly parallel overlapping pair."""
     n, hl, a, sep = 12, 1.0, 0.05, 0.3
     size, lo = np.array([2.2, 0.8, 0.6]), np.array([-1.1, -0.4, -0.3])
     per = np.array([0, 0, 0])
@@ -47,10 +52,13 @@ def test_grow_objective_gradient_matches_finite_differences(rng):
     i, j, s = find_pairs(x, q, hl, 0.5, lo, size, per.astype(bool), 0.0)
     At = np.diag([0.5, 0.2, 0.3])
     gx, gq = np.zeros_like(x), np.zeros_like(q)
-    E, worst = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq)
+    E, worst = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, gx, gq, align)
     assert E > 0 and worst > 0.2  # the parallel pair overlaps deeply: the test is not empty
     g2x, g2q = np.zeros_like(x), np.zeros_like(q)
-    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q)[0], x, q, gx, gq)
+    E0 = grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, 0.0)[0]
+    assert (E > 1.02 * E0) if align else (E == E0), (E, E0)  # the weight acts on crossing pairs
+    assert_gradient(lambda: grow_objective(x, q, i, j, s, hl, a, sep, lo, size, per, At, 0.3, g2x, g2q, align)[0],
+                    x, q, gx, gq)
 
 
 def test_correlated_orientations_hit_the_tensor_and_align_locally(rng):
@@ -95,19 +103,72 @@ def test_grown_rve_18_percent_planar_between_walls_is_random_and_reproducible():
 
 
 def test_grow_names_the_jam():
-    with pytest.raises(RuntimeError, match="jammed at a separation"):
+    """A capped run fails with a message that says how far it got and what to change."""
+    with pytest.raises(RuntimeError, match=r"jammed at a separation of 0\.\d+ d \(target 1\.0200 d\).*"
+                                           r"in 1 attempt\(s\).*raise attempts"):
         generate_rve(fiber=FIBER, size=(6e-4, 3e-4, 5e-4), volume_fraction=0.3, A=A_PLANAR,
-                     periodic=(True, False, False), seed=1, method="grow", max_iter=3000)
+                     periodic=(True, False, False), seed=1, method="grow", max_iter=3000, attempts=1)
+
+
+def _neighbour_cos2(rve, fiber, cut=1.5):
+    """Mean cos^2 of the angle between fibers closer than ``cut`` d (uncorrelated: |A|^2)."""
+    i, j, _ = chunk_pairs(rve.x, rve.p, fiber.length / 2, cut * fiber.diameter, rve.lo, rve.size, rve.periodic)
+    return np.mean(np.einsum("ij,ij->i", rve.p[i], rve.p[j]) ** 2)
+
+
+BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, False, False), method="grow")
 
 
 @pytest.mark.slow
-def test_grown_rve_reaches_25_percent_planar_between_walls():
-    """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um (about 35 s):
-    no axis distance below 1.01 d over all 2.6e6 pairs, ends inside the walls, A within 2e-3.
-    Seed-dependent: seed 2 jams at 1.02 d with overlaps of 0.05 d (the RuntimeError says so)."""
-    rve = generate_rve(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=0.25, A=A_PLANAR,
-                       periodic=(True, False, False), seed=1, method="grow")
-    assert len(rve.x) > 2000
+@pytest.mark.parametrize("seed", range(5))
+def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
+    """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um, seeds 0-4
+    (8-95 s each at load 1 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
+    no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
+    inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
+    neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
+    rve = generate_rve(volume_fraction=0.25, seed=seed, **BIG)
+    assert len(rve.x) == 2292
     assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
-    assert _parallel_neighbour_share(rve, FIBER) < 0.3
+    share, c2 = _parallel_neighbour_share(rve, FIBER), _neighbour_cos2(rve, FIBER)
+    assert share < 0.1 and 0.5 < c2 < 0.9, (share, c2)
+
+
+@pytest.mark.slow
+def test_grown_rve_25_percent_is_reproducible_through_a_jam_recovery():
+    """Seed 1 jams once at 25 % and recovers (fibers turned): the same packing from the same seed."""
+    rve = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    assert rve.stats["recoveries"] >= 1 and rve.stats["turned"] > 0  # the recovery path is exercised
+    again = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    assert np.array_equal(rve.x, again.x) and np.array_equal(rve.p, again.p)
+
+
+@pytest.mark.slow
+def test_grown_rve_reaches_30_percent_planar_between_walls():
+    """30 % (seed Table 5's top fraction) at l/d = 25, 2750 fibers in 600 x 600 x 500 um, seed 1
+    (about 330 s at load 3.3: the growth jams first at 0.50 d; 11 recoveries carry it through):
+    the checks of the 25 % test; random: few parallel neighbour pairs, neighbour cos^2 < 0.9."""
+    rve = generate_rve(volume_fraction=0.30, seed=1, attempts=1, max_recoveries=60, max_iter=200_000, **BIG)
+    assert len(rve.x) == 2750
+    assert rve.volume_fraction == pytest.approx(0.30, rel=2.0 / len(rve.x))
+    _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
+    share, c2 = _parallel_neighbour_share(rve, FIBER), _neighbour_cos2(rve, FIBER)
+    assert share < 0.1 and 0.5 < c2 < 0.9, (share, c2)
+
+
+def test_turn_jammed_turns_the_crossing_fiber_into_the_bundle():
+    """A fiber crossing a bundle of three parallel fibers (along z, 3 d apart in x) at 78.5 degrees,
+    0.5 d off their plane, overlaps each by 0.5 d at separation d: its total overlap is the
+    largest, so it alone turns, exactly onto the bundle direction (the principal direction of
+    its partners), its sign kept; pairs overlapping by less than tol are left alone."""
+    hl, d = 1.0, 0.1
+    x = np.array([[-0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.05, 0.0], [0.0, -0.0995, 0.5]])
+    p = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [-np.cos(0.2), 0.0, np.sin(0.2)],
+                  [1.0, 0.0, 0.0]])  # fiber 4 overlaps the bundle by 0.005 d only: below tol
+    lo, size = np.array([-2.0, -1.0, -2.0]), np.array([4.0, 2.0, 4.0])
+    q = p.copy()
+    n = turn_jammed(x, q, hl, d, lo, size, np.array([False, False, False]), 0.01 * d)
+    assert n == 1
+    assert np.array_equal(np.delete(q, 3, axis=0), np.delete(p, 3, axis=0))
+    assert np.allclose(q[3], [0.0, 0.0, 1.0], atol=1e-12), q[3]  # p3 . e_z > 0: the sign is kept

@@ -19,8 +19,15 @@ fibers align locally as the packing densifies (a random, locally nematic
 structure). Uncorrelated random directions jam (about 16 % at l/d = 25 between
 walls): a random planar mat of rods has a contact-limited density of a few d/l.
 So the directions start locally aligned, from a smooth random field with
-correlation length ``xi`` (:func:`correlated_orientations`; the fiber's own
-direction distribution is unchanged, and ``mean(p p) = A`` holds to round-off).
+correlation length ``xi`` (:func:`~moldfiber.micro.correlated.correlated_orientations`;
+the fiber's own direction distribution is unchanged, and ``mean(p p) = A`` holds
+to round-off). Where the field turns fast, fibers cross at 70-90 degrees and the
+growth jams (seen at 25 %: hundreds of such pairs, overlaps of 0.05-0.09 d, in
+the middle of both fibers, where overlaps exert no torque). Jam recovery
+(:func:`turn_jammed`): when the separation stops growing (or, at its final
+value, the largest overlap stops falling), the worse fiber of each deeply
+overlapping pair turns into the principal direction of its partners and the
+separation backs off a few percent; the orientation penalty then restores A.
 
 References
 ----------
@@ -34,9 +41,10 @@ import logging
 import numpy as np
 
 from .._numba import jit
-from .neighbours import chunk_pairs
-from .geometry import closest_params
-from .sam import add_overlap_point as _add_point, sam_objective, unit_rows, wrap
+from .chunks import chunk_pairs
+from .geometry import closest_params_numpy
+from .grow_energy import grow_objective
+from .sam import wrap
 
 log = logging.getLogger(__name__)
 
@@ -45,56 +53,8 @@ _N_MIN, _F_INC, _F_DEC, _ALPHA0, _F_ALPHA = 5, 1.1, 0.5, 0.1, 0.99
 
 
 @jit
-def grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq):
-    """The SAM objective of :func:`~moldfiber.micro.sam.sam_objective` (walls, orientation
-    penalty) with five overlap points per pair: the closest points and each fiber end against
-    the other fiber. Zero exactly when no axis distance is below ``sep`` (every term is a
-    distance between points of the two axes, the closest pair among them); the end terms
-    make the energy of nearly parallel pairs smooth (with the closest points alone, the
-    overlap sits at one end or the other and its gradient flips as the pair turns).
-    Fills gx, gq (q need not be unit); returns (E, largest overlap or wall penetration)."""
-    n = x.shape[0]
-    e0 = np.empty(0, np.int64)
-    E, worst = sam_objective(x, q, e0, e0, np.empty((0, 3)), hl, a, sep, lo, size, periodic, A_target, lam,
-                             gx, gq)
-    p, qn = unit_rows(q)
-    gp = np.zeros_like(q)
-    dv = np.empty(3)
-    cj = np.empty(3)
-    for m in range(pi.shape[0]):
-        i = pi[m]
-        j = pj[m]
-        sh = ps[m]
-        for k in range(3):
-            cj[k] = x[j, k] + sh[k]
-        s, t = closest_params(x[i], p[i], cj, p[j], hl)
-        e, ov = _add_point(x, p, i, j, sh, s, t, sep, gx, gp, dv)
-        if ov <= 0.0:
-            continue  # the closest points do not overlap: no other pair of points does
-        E += e
-        worst = max(worst, ov)
-        for end in (-hl, hl):
-            # end of i against j, and end of j against i
-            c = 0.0
-            for k in range(3):
-                c += (x[i, k] + end * p[i, k] - cj[k]) * p[j, k]
-            e, ov = _add_point(x, p, i, j, sh, end, min(max(c, -hl), hl), sep, gx, gp, dv)
-            E += e
-            c = 0.0
-            for k in range(3):
-                c += (cj[k] + end * p[j, k] - x[i, k]) * p[i, k]
-            e, ov = _add_point(x, p, i, j, sh, min(max(c, -hl), hl), end, sep, gx, gp, dv)
-            E += e
-    for i in range(n):
-        pg = p[i, 0] * gp[i, 0] + p[i, 1] * gp[i, 1] + p[i, 2] * gp[i, 2]
-        for k in range(3):
-            gq[i, k] += (gp[i, k] - pg * p[i, k]) / qn[i]
-    return E, worst
-
-
-@jit
 def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic, A_target, lam, state,
-          max_iter, cut, tol, grow_rms, x_ref, q_ref, gx, gq):
+          max_iter, cut, tol, grow_rms, x_ref, q_ref, gx, gq, align):
     """FIRE iterations on centres x and unit directions q (N, 3), in place, with growth of the
     separation ``sep``; ``state`` = [dt, alpha, n_pos, g, iterations since growth] (float64, in
     place). Variables are scaled to u = x/d, w = q hl/d (a unit change of w moves an end by d).
@@ -107,7 +67,7 @@ def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic
     worst = 0.0
     E = 0.0
     for it in range(max_iter):
-        E, worst = grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq)
+        E, worst = grow_objective(x, q, pi, pj, ps, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq, align)
         if sep >= sep_final and worst <= tol:
             state[0], state[1], state[2], state[3], state[4] = dt, alpha, npos, g, since
             return 0, it, sep, worst, E
@@ -173,7 +133,8 @@ def _fire(x, q, vx, vq, pi, pj, ps, hl, a, d, sep, sep_final, lo, size, periodic
 
 
 def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, tol, grow_rms=0.02, sep_start=0.03,
-                 skin=None, max_iter=200_000, g=2e-3, stall=4000, stats=None):
+                 skin=None, max_iter=200_000, g=2e-3, stall=4000, stats=None, align=0.0, window=2000, progress=2e-3,
+                 backoff=0.03, max_recoveries=0, check=500, turn_share=0.0):
     """Migrate centres x and directions p (N, 3) (region ``[lo, lo + size]``) while the pair
     separation grows from ``sep_start * sep_final`` to ``sep_final``; see the module doc.
 
@@ -182,10 +143,21 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
         per fiber is below ``(grow_rms sep)^2``, -.
     skin : Verlet skin, m (default d); stall : iterations without growth (or, at the final
         separation, without clearing) after which the packing counts as jammed.
+    align : the alignment weight of overlapping pairs in
+        :func:`~moldfiber.micro.grow_energy.grow_objective`, -.
+    window, progress : jammed also when the separation grew by less than the factor
+        ``1 + progress`` (at the final separation: the largest overlap fell by less than the
+        share ``progress * 50``) over the last ``window`` iterations.
+    backoff, max_recoveries : on a jam, up to ``max_recoveries`` times, the fiber of each
+        overlapping pair with the larger total overlap is turned to the principal direction
+        of its overlapping partners (:func:`turn_jammed`) and the separation backs off by the
+        share ``backoff``; then the growth resumes. turn_share : only pairs overlapping by more
+        than this share of the largest overlap turn, -. check : iterations between jam checks.
 
     Returns (x, p, worst, sep): ``worst`` the largest remaining overlap or wall penetration
     relative to the separation reached, ``sep`` the separation reached (< sep_final when
-    ``max_iter`` ran out: the packing jammed)."""
+    ``max_iter`` ran out: the packing jammed); ``stats`` gets iterations, pair searches,
+    recoveries and the fibers turned."""
     x = np.ascontiguousarray(x, float).copy()
     q = np.ascontiguousarray(p, float).copy()
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -198,44 +170,77 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
     sep = sep_start * sep_final
     total = 0
     stats = {} if stats is None else stats
-    stats.setdefault("iterations", 0)
-    stats.setdefault("pair_searches", 0)
+    for k in ("iterations", "pair_searches", "recoveries", "turned"):
+        stats.setdefault(k, 0)
     worst = np.inf
+    history = []  # (iterations, separation, largest overlap) after each chunk
+    rebuild = True
     while total < max_iter:
-        x = wrap(x, lo, size, per)
-        cut = min(sep, sep_final) + skin
-        i, j, s = chunk_pairs(x, q, hl, cut, lo, size, per)
-        stats["pair_searches"] += 1
+        if rebuild:
+            x = wrap(x, lo, size, per)
+            cut = min(sep, sep_final) + skin
+            i, j, s = chunk_pairs(x, q, hl, cut, lo, size, per)
+            x_ref, q_ref = x.copy(), q.copy()
+            stats["pair_searches"] += 1
         status, its, sep, worst, E = _fire(x, q, vx, vq, i, j, s, hl, a, d, sep, sep_final, lo, size,
-                                           per.astype(np.int64), A_target, lam, state, max_iter - total,
-                                           cut, tol, grow_rms, x.copy(), q.copy(), gx, gq)
+                                           per.astype(np.int64), A_target, lam, state, min(max_iter - total, check),
+                                           cut, tol, grow_rms, x_ref, q_ref, gx, gq, float(align))
+        rebuild = status == 1
         total += its
         stats["iterations"] += its
-        if stats["pair_searches"] % 5 == 0:
-            log.info("grow: separation %.4f d, %d iterations, %d pairs, largest overlap %.3g d, E %.3g d^2",
-                     sep / d, total, len(i), worst / d, E / d**2)
-        if status == 0 or state[4] > stall:  # done, or no growth (or no clearing) for ``stall`` iterations
+        if status == 0:
             break
+        history.append((total, sep, worst))
+        old = [h for h in history if h[0] <= total - window]
+        jammed = state[4] > stall
+        if old:
+            t0, s0, w0 = old[-1]
+            if sep < sep_final:
+                jammed |= sep < s0 * (1.0 + progress)
+            else:
+                jammed |= s0 >= sep_final and worst > (1.0 - 50.0 * progress) * w0
+        if total // check % 10 == 0 or jammed:
+            log.info("grow: separation %.4f d, %d iterations, %d pairs, largest overlap %.3g d, E %.3g d^2%s",
+                     sep / d, total, len(i), worst / d, E / d**2, ", jammed" if jammed else "")
+        if jammed:
+            if stats["recoveries"] >= max_recoveries:
+                break
+            x = wrap(x, lo, size, per)
+            stats["turned"] += turn_jammed(x, q, hl, sep, lo, size, per, tol, turn_share)
+            stats["recoveries"] += 1
+            sep *= 1.0 - backoff
+            vx[:] = 0.0
+            vq[:] = 0.0
+            state[:] = [0.05, _ALPHA0, 0.0, g, 0.0]
+            history = []
+            rebuild = True
     return wrap(x, lo, size, per), q, worst, sep
 
 
-def correlated_orientations(A, x, size, periodic, xi, beta, rng, n_modes=64, tol=1e-12, max_iter=200):
-    """Unit directions (N, 3) at centres x (N, 3) with ``mean(p p) = A`` to round-off, locally
-    aligned over the correlation length ``xi`` (m): the angular central Gaussian
-    ``p = M z / |M z|`` of :func:`~moldfiber.micro.rve.sample_orientations` with
-    ``z = sqrt(1 - beta^2) g(x) + beta e``, g a smooth Gaussian random vector field (a sum of
-    ``n_modes`` random Fourier modes of the covariance ``exp(-r^2 / (2 xi^2))``, wave numbers
-    rounded to the period in periodic directions) and e independent normal noise. Every z is
-    standard normal, so the one-fiber distribution is the ACG of the uncorrelated sampler;
-    neighbours within ``xi`` point alike (``beta`` sets the scatter between them)."""
-    from .rve import acg_match   # here: rve imports this module
-
-    n = len(x)
-    k = rng.normal(size=(3, n_modes, 3)) / xi
-    for d in range(3):
-        if periodic[d]:
-            k[:, :, d] = np.round(k[:, :, d] * size[d] / (2.0 * np.pi)) * (2.0 * np.pi / size[d])
-    phase = rng.uniform(0.0, 2.0 * np.pi, size=(3, n_modes))
-    g = np.stack([np.sqrt(2.0 / n_modes) * np.cos(x @ k[c].T + phase[c]).sum(axis=1) for c in range(3)], axis=1)
-    z = np.sqrt(1.0 - beta**2) * g + beta * rng.normal(size=(n, 3))
-    return acg_match(z, A, tol=tol, max_iter=max_iter, what="correlated orientations")
+def turn_jammed(x, q, hl, sep, lo, size, periodic, tol, share=0.0):
+    """Turn, in place, the fiber of each pair overlapping by more than ``tol`` and the share
+    ``share`` of the largest overlap (axis distance below ``sep - tol``) with the larger total
+    overlap to the principal direction of its overlapping partners (eigenvector of
+    ``sum_partners ov p p``, the sign of its own direction kept): a fiber crossing a bundle
+    turns into it. Centres stay; the orientation penalty of the migration restores A.
+    Returns the number of fibers turned."""
+    i, j, s = chunk_pairs(x, q, hl, sep - tol, lo, size, periodic)
+    if len(i) == 0:
+        return 0
+    cj = x[j] + s
+    u, v = closest_params_numpy(x[i], q[i], cj, q[j], hl)
+    ov = sep - np.linalg.norm(x[i] + u[:, None] * q[i] - cj - v[:, None] * q[j], axis=1)
+    keep = ov > max(tol, share * ov.max())
+    i, j, ov = i[keep], j[keep], ov[keep]
+    if len(i) == 0:
+        return 0
+    load = np.bincount(i, ov, len(x)) + np.bincount(j, ov, len(x))
+    first = load[i] >= load[j]
+    turn, other = np.where(first, i, j), np.where(first, j, i)
+    Q = np.zeros((len(x), 3, 3))
+    np.add.at(Q, turn, ov[:, None, None] * q[other][:, :, None] * q[other][:, None, :])
+    ids = np.unique(turn)
+    director = np.linalg.eigh(Q[ids])[1][:, :, -1]
+    director *= np.where(np.einsum("ij,ij->i", director, q[ids]) < 0.0, -1.0, 1.0)[:, None]
+    q[ids] = director
+    return len(ids)

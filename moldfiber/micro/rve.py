@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grow import correlated_orientations, grow_packing
+from .correlated import correlated_orientations
+from .grow import grow_packing
 from .layers import layered_start
 from .sam import migrate, wrap
 
@@ -91,7 +92,7 @@ class RVE:
 
 def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True), seed=0,
                  min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30,
-                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000):
+                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000, max_recoveries=4, attempts=3):
     """Overlap-free fibers at a volume fraction and orientation tensor, reproducible from ``seed``.
 
     Sequential addition and migration in the spirit of Schneider (2017): the fibers are
@@ -123,9 +124,12 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         :func:`~moldfiber.micro.layers.layered_start`) or ``"grow"`` (:mod:`moldfiber.micro.grow`:
         random centres in the final region, locally aligned random directions with correlation
         length ``xi`` fiber lengths and independent share ``beta``, then FIRE migration while the
-        separation grows to ``d + min_gap``; a random packing, 18-25 % between walls at l/d = 25
-        depending on seed and box (at l/d = 50, 18.2 % jams at 0.36 d);
-        ``max_iter`` caps its iterations).
+        separation grows to ``d + min_gap``, with up to ``max_recoveries`` jam recoveries (the
+        worse fiber of each deep overlap turned into its partners' direction) and, when the jam
+        persists, up to ``attempts`` new starts from the same generator; ``max_iter`` caps the
+        iterations of each attempt; a random packing, 25 % between walls at l/d = 25 for seeds
+        0-4 in 600 x 600 x 500 um and the 13904-fiber seed Table 6 RVE at 18.2 %; 30 % for
+        seeds 0 and 1 with ``attempts=1, max_recoveries=60, max_iter=200_000``).
 
     Returns
     -------
@@ -171,7 +175,8 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
                                "n_layers, or lower volume_fraction")
         return _finish(x, p, size, periodic, fiber, n, dA, stats)
     if method == "grow":
-        return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction)
+        return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction,
+                     max_recoveries, attempts)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
     s0 = max((volume_fraction / start_fraction) ** (1.0 / 3.0), 1.0)
@@ -220,29 +225,41 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     return _finish(x, p, size, periodic, fiber, n, dA, stats)
 
 
-def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction):
+def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction, max_recoveries,
+          attempts):
     """``method="grow"`` of :func:`generate_rve` (see :mod:`moldfiber.micro.grow`)."""
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     if not xi > 0.0 or not 0.0 <= beta <= 1.0:
         raise ValueError(f"generate_rve(method='grow'): need xi > 0 and 0 <= beta <= 1, got xi={xi!r}, beta={beta!r}")
-    x = (rng.uniform(size=(n, 3)) - 0.5) * size
-    p = correlated_orientations(A, x, size, periodic, xi * fiber.length, beta, rng)
-    ext = np.where(periodic, 0.0, np.minimum(hl * np.abs(p) + a, 0.5 * size))
-    x = np.clip(x, -0.5 * size + ext, 0.5 * size - ext)  # both ends inside the walls
     # aim at d + gap with the walls gap further in; accept overlaps up to gap/2
     margin = np.where(periodic, 0.0, gap)
-    stats = dict(iterations=0, pair_searches=0, stages=1)
-    x, p, worst, sep = grow_packing(x, p, lo=-0.5 * size + margin, size=size - 2.0 * margin, periodic=periodic,
-                                    hl=hl, a=a, sep_final=d + gap, A_target=A, lam=lam, tol=0.5 * gap,
-                                    grow_rms=0.01, max_iter=max_iter, stats=stats)
+    stats = dict(iterations=0, pair_searches=0, stages=1, attempts=0)
+    for _ in range(attempts):
+        # a jam that survives max_recoveries recoveries: a new start (the same rng: reproducible)
+        x = (rng.uniform(size=(n, 3)) - 0.5) * size
+        p = correlated_orientations(A, x, size, periodic, xi * fiber.length, beta, rng)
+        ext = np.where(periodic, 0.0, np.minimum(hl * np.abs(p) + a, 0.5 * size))
+        x = np.clip(x, -0.5 * size + ext, 0.5 * size - ext)  # both ends inside the walls
+        stats["attempts"] += 1
+        stats["recoveries"] = 0
+        x, p, worst, sep = grow_packing(x, p, lo=-0.5 * size + margin, size=size - 2.0 * margin, periodic=periodic,
+                                        hl=hl, a=a, sep_final=d + gap, A_target=A, lam=lam, tol=0.5 * gap,
+                                        grow_rms=0.01, max_iter=max_iter, stats=stats, skin=1.5 * d,
+                                        max_recoveries=max_recoveries)
+        if sep >= d + gap and worst <= 0.5 * gap:
+            break
+        log.info("RVE generation (grow): attempt %d jammed at %.4f d with overlaps of %.3g d", stats["attempts"],
+                 sep / d, worst / d)
     x = wrap(x + 0.0, -0.5 * size, size, periodic)
     dA = np.abs(p.T @ p / n - A).max()
     if sep < d + gap or worst > 0.5 * gap:
         reached = volume_fraction * ((sep - worst) / (d + gap)) ** 2
-        raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d with overlaps of up to "
-                           f"{worst / d:.3g} d after {stats['iterations']} iterations (about {reached:.3g} of the "
-                           f"volume fraction {volume_fraction:.3g} reached); lower volume_fraction, raise xi or "
-                           "max_iter, or use method='layers'")
+        raise RuntimeError(f"RVE generation (grow): jammed at a separation of {sep / d:.4f} d (target "
+                           f"{(d + gap) / d:.4f} d) with overlaps of up to {worst / d:.3g} d after "
+                           f"{stats['iterations']} iterations in {stats['attempts']} attempt(s) (the last with "
+                           f"{stats['recoveries']} jam recoveries; {stats['turned']} fibers turned in all); about "
+                           f"{reached:.3g} of the volume fraction {volume_fraction:.3g} reached); raise attempts, "
+                           "max_iter or max_recoveries, raise xi, lower volume_fraction, or use method='layers'")
     if dA >= a_tol:
         raise RuntimeError(f"RVE generation (grow): |A - target| = {dA:.3g} >= a_tol = {a_tol}; raise a_tol")
     stats["separation"] = float(sep)
