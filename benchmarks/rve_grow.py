@@ -19,25 +19,16 @@ import numpy as np
 
 from moldfiber.micro import FiberSpec
 from moldfiber.micro.chunks import chunk_pairs
-from moldfiber.micro.geometry import closest_params_numpy
+from moldfiber.micro.geometry import smallest_axis_distance
 from moldfiber.micro.rve import generate_rve
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A = np.diag([0.45, 0.1, 0.45])
 
 
-def smallest_distance(rve, hl, chunk=256):
+def smallest_distance(rve, hl):
     """Smallest axis distance over all pairs and periodic (minimum) images, m (brute force)."""
-    x, p, size, per = rve.x, rve.p, rve.size, np.asarray(rve.periodic)
-    n, dmin = len(x), np.inf
-    for i0 in range(0, n, chunk):
-        i, j = np.nonzero(np.arange(i0, min(i0 + chunk, n))[:, None] < np.arange(n)[None, :])
-        i += i0
-        dv = x[j] - x[i]
-        dv -= np.where(per, np.round(dv / size) * size, 0.0)
-        s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
-        dmin = min(dmin, np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1).min(initial=np.inf))
-    return dmin
+    return smallest_axis_distance(rve.x, rve.p, hl, rve.size, rve.periodic)
 
 
 def main(argv=None):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from moldfiber.micro import FiberSpec, InteractionParams, SimpleShear, StepControl, simulate
-from moldfiber.micro.geometry import closest_params_numpy
+from moldfiber.micro.geometry import closest_params_numpy, smallest_axis_distance
 from moldfiber.micro.rve import generate_rve, sample_orientations
 
 from gradient_check import assert_gradient
@@ -76,16 +76,7 @@ def _check_packing(rve, fiber, A, tol_gap, chunk=256):
     hl, a = fiber.length / 2, fiber.diameter / 2
     x, p, size = rve.x, rve.p, rve.size
     per = np.asarray(rve.periodic)
-    n = len(x)
-    dmin = np.inf
-    for i0 in range(0, n, chunk):
-        i, j = np.nonzero(np.arange(i0, min(i0 + chunk, n))[:, None] < np.arange(n)[None, :])
-        i += i0
-        dv = x[j] - x[i]
-        dv -= np.where(per, np.round(dv / size) * size, 0.0)
-        s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
-        dist = np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1)
-        dmin = min(dmin, dist.min(initial=np.inf))
+    dmin = smallest_axis_distance(x, p, hl, size, per, chunk)
     assert dmin >= fiber.diameter + tol_gap, f"axis distance {dmin / fiber.diameter:.4f} d"
     for k in np.nonzero(~per)[0]:
         ext = hl * np.abs(p[:, k]) + a

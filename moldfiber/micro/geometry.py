@@ -17,7 +17,26 @@ Lees, Edwards, J. Phys. C 5 (1972) 1921, doi:10.1088/0022-3719/5/15/006.
 
 import numpy as np
 
-from .._numba import jit
+from .._numba import ijit, jit
+
+
+@ijit
+def closest_params_bcf(b, c, f, hl):
+    """(s, t) of :func:`closest_params` from ``b = pi . pj``, ``c = pi . r``, ``f = pj . r``
+    (``r = ci - cj``); inlined into the callers' pair loops."""
+    den = 1.0 - b * b
+    if den > 1e-10:
+        s = min(max((b * f - c) / den, -hl), hl)
+    else:  # parallel: the middle of the overlap of the two projections
+        s = min(max(0.5 * (max(-hl, -c - hl) + min(hl, -c + hl)), -hl), hl)
+    t = b * s + f
+    if t < -hl:
+        t = -hl
+        s = min(max(b * t - c, -hl), hl)
+    elif t > hl:
+        t = hl
+        s = min(max(b * t - c, -hl), hl)
+    return s, t
 
 
 @jit
@@ -29,23 +48,7 @@ def closest_params(ci, pi, cj, pj, hl):
     b = pi[0] * pj[0] + pi[1] * pj[1] + pi[2] * pj[2]
     c = pi[0] * r0 + pi[1] * r1 + pi[2] * r2
     f = pj[0] * r0 + pj[1] * r1 + pj[2] * r2
-    den = 1.0 - b * b
-    if den > 1e-10:
-        s = (b * f - c) / den
-        s = min(max(s, -hl), hl)
-    else:
-        # parallel: the middle of the overlap of the two projections
-        s0 = -c
-        s = 0.5 * (max(-hl, s0 - hl) + min(hl, s0 + hl))
-        s = min(max(s, -hl), hl)
-    t = b * s + f
-    if t < -hl:
-        t = -hl
-        s = min(max(b * t - c, -hl), hl)
-    elif t > hl:
-        t = hl
-        s = min(max(b * t - c, -hl), hl)
-    return s, t
+    return closest_params_bcf(b, c, f, hl)
 
 
 def closest_params_numpy(ci, pi, cj, pj, hl):
@@ -98,3 +101,21 @@ def min_image(d, size, periodic, le_offset, shift):
         nz = np.floor(d[2] / size[2] + 0.5)
         d[2] -= nz * size[2]
         shift[2] -= nz * size[2]
+
+
+def smallest_axis_distance(x, p, hl, size, periodic, chunk=256):
+    """Smallest axis-to-axis distance over all pairs of segments on their nearest periodic
+    images, m: brute force in numpy (rows of ``chunk`` segments against all), independent of
+    the cell lists; for checks of packings and runs (a few thousand segments)."""
+    x, p = np.asarray(x, float), np.asarray(p, float)
+    size, per = np.asarray(size, float), np.asarray(periodic, bool)
+    n, dmin = len(x), np.inf
+    for i0 in range(0, n, chunk):
+        i, j = np.nonzero(np.arange(i0, min(i0 + chunk, n))[:, None] < np.arange(n)[None, :])
+        i += i0
+        dv = x[j] - x[i]
+        dv -= np.where(per, np.round(dv / size) * size, 0.0)
+        s, t = closest_params_numpy(x[i], p[i], x[i] + dv, p[j], hl)
+        dmin = min(dmin, np.linalg.norm(s[:, None] * p[i] - dv - t[:, None] * p[j], axis=1).min(initial=np.inf))
+    return dmin
+

@@ -8,6 +8,7 @@ of :func:`moldfiber.micro.sam.sam_objective`.
 import numpy as np
 
 from .._numba import ijit, jit
+from .geometry import closest_params_bcf
 from .sam import sam_objective, unit_rows
 
 
@@ -21,19 +22,7 @@ def _closest(x, p, i, j, sx, sy, sz, hl):
     b = p[i, 0] * p[j, 0] + p[i, 1] * p[j, 1] + p[i, 2] * p[j, 2]
     c = p[i, 0] * r0 + p[i, 1] * r1 + p[i, 2] * r2
     f = p[j, 0] * r0 + p[j, 1] * r1 + p[j, 2] * r2
-    den = 1.0 - b * b
-    if den > 1e-10:
-        s = min(max((b * f - c) / den, -hl), hl)
-    else:  # parallel: the middle of the overlap of the two projections
-        s = min(max(0.5 * (max(-hl, -c - hl) + min(hl, -c + hl)), -hl), hl)
-    t = b * s + f
-    if t < -hl:
-        t = -hl
-        s = min(max(b * t - c, -hl), hl)
-    elif t > hl:
-        t = hl
-        s = min(max(b * t - c, -hl), hl)
-    return s, t
+    return closest_params_bcf(b, c, f, hl)
 
 
 @ijit
