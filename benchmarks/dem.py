@@ -1,6 +1,6 @@
 """DEM speed: fiber-steps per second, share of time per phase, scaling with fiber count.
 
-Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 5 min here; ``--table6`` adds the
+Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 10 min here, half of it the 30 % RVE; ``--table6`` adds the
 seed Table 6 RVE over Hencky strain 0.2, about 1-2 min). Prints a table and writes it to
 ``benchmarks/results/dem.txt`` (``dem_quick.txt`` with ``--quick``).
 
@@ -31,11 +31,13 @@ A_TARGET = np.diag([0.45, 0.1, 0.45])
 
 
 def rve(vf, size, seed=1):
-    """A random grow RVE and its generation time, or (None, message) when it jams."""
+    """A random grow RVE and its generation time, or (None, message) when it jams (30 %: the
+    long jam-recovery settings, seed 1 packs in about 5 min)."""
     t0 = time.perf_counter()
+    more = dict(attempts=1, max_recoveries=60, max_iter=200_000) if vf > 0.27 else {}
     try:
         r = generate_rve(fiber=FIBER, size=size, volume_fraction=vf, A=A_TARGET, periodic=(True, False, False),
-                         seed=seed, method="grow")
+                         seed=seed, method="grow", **more)
     except RuntimeError as err:
         return None, str(err)
     return r, time.perf_counter() - t0

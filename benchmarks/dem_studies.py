@@ -13,9 +13,9 @@ the interactions' share ``dA11_interactions`` where the run has a t = 0 snapshot
 Base case: ``cases/dem/study_base.toml`` (seed Table 6 fibers, 250 x 10 um, A11 = A33 = 0.45,
 Hencky strain 2). Differences to the paper, forced by size:
 
-* volume fractions 3.9, 8, 13, 18 and 25 % (seed Table 5 goes to 30 %: the random
-  growth-migration RVE, ``method = "grow"``, jams at 0.49 d there), random RVEs in a
-  600 x 600 x 500 um region (357-2292 fibers);
+* volume fractions 3.9, 8, 13, 18, 25 and 30 % (seed Table 5), random RVEs of the growth
+  migration (``method = "grow"``; 30 % with 60 jam recoveries) in a 600 x 600 x 500 um region
+  (357-2751 fibers), not the seed's 2.5 mm^2 x 3 mm (1490-11459 fibers);
 * the fiber-length study (250, 800, 1500 um at d = 10 um, l/d = 25, 80, 150) keeps the volume
   fraction, as the paper did, but at 2.5 %, not the base case's 3.9 % (the paper does not state
   its value; its Table 4 run has 3.9 % at l/d = 107): at l/d = 150, 3.9 % is phi l/d = 5.9,
@@ -72,6 +72,15 @@ def _length_case(base, length, seed=1):
     return c
 
 
+def _vf_case(var, vf):
+    """A random grow RVE in 600 x 600 x 500 um at volume fraction vf; 30 % needs the jam
+    recoveries' long settings (seed 1: 330 s at load 3.3)."""
+    c = var(rve__volume_fraction=vf, rve__method="grow", rve__size=[6.0e-4, 6.0e-4, 5.0e-4])
+    if vf > 0.27:
+        c["rve"].update(attempts=1, max_recoveries=60, max_iter=200_000)
+    return c
+
+
 def _with(case, **interactions):
     case.setdefault("interactions", {}).update(interactions)
     return case
@@ -91,9 +100,7 @@ def studies(base):
         # a list of cases: replicas (seeds) of one variant, pooled in the plot
         "length": [(f"l = {l * 1e6:.0f} um", [_length_case(base, l, s) for s in range(1, ns + 1)])
                    for l, ns in LENGTHS],
-        "volume_fraction": [(f"vf {100 * v:.1f} %", var(rve__volume_fraction=v, rve__method="grow",
-                                                        rve__size=[6.0e-4, 6.0e-4, 5.0e-4]))
-                            for v in (0.039, 0.08, 0.13, 0.18, 0.25)],
+        "volume_fraction": [(f"vf {100 * v:.1f} %", _vf_case(var, v)) for v in (0.039, 0.08, 0.13, 0.18, 0.25, 0.30)],
         "viscosity": [(f"mu {m:.0f} Pa s", var(flow__viscosity=m, flow__rate=0.5, rve__volume_fraction=0.08))
                       for m in (300.0, 600.0, 900.0, 1200.0)],
         # the default contact stiffness scales with mu x rate, which makes the model exactly
