@@ -27,6 +27,8 @@ def test_interaction_and_control_errors():
         InteractionParams(delta_sur=1e-6, delta_lub=1e-7)
     with pytest.raises(ValueError, match="max_strain"):
         StepControl(max_strain=0.0)
+    with pytest.raises(ValueError, match="dt_growth must be >= 1"):
+        StepControl(dt_growth=0.9)
 
 
 def test_flow_errors():

@@ -21,14 +21,16 @@ A_PLANAR = np.diag([0.45, 0.1, 0.45])
 
 
 def test_chunk_pairs_match_the_cell_list_of_the_dynamics(rng):
-    """The chunked cell list lists the same pairs (and image shifts) as ``neighbours.find_pairs``."""
+    """The chunked cell list lists the same pairs (and image shifts) as the whole-fiber cell list of
+    ``neighbours.find_pairs`` (which takes the chunks itself without a Lees-Edwards offset: a nonzero
+    offset selects the whole-fiber cells, and with y not periodic it shifts nothing)."""
     n, hl = 400, 1.0
     size, lo = np.array([5.0, 3.0, 2.5]), np.array([-2.5, -1.5, 0.0])
     per = np.array([True, False, False])
     x = lo + rng.uniform(size=(n, 3)) * size
     p = rng.normal(size=(n, 3))
     p /= np.linalg.norm(p, axis=1, keepdims=True)
-    i, j, s = find_pairs(x, p, hl, 0.15, lo, size, per, 0.0)
+    i, j, s = find_pairs(x, p, hl, 0.15, lo, size, per, 1e-3)
     a, b, c = chunk_pairs(x, p, hl, 0.15, lo, size, per)
     assert len(i) > 100  # not empty
     ref = {(u, v): w for u, v, w in zip(i, j, s)}

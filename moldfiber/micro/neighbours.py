@@ -2,13 +2,14 @@
 
 Without a Lees-Edwards offset each fiber is cut into chunks of about ``2 cut`` and the
 chunk centres are binned in cells of width chunk + cut
-(:func:`moldfiber.micro.chunks.chunk_pairs`): thin cells whatever the fibers' directions. Across a Lees-Edwards boundary whole fibers are binned,
-in cells at least ``2 hl max|p_k| + cut`` wide in direction k (a bound on the centre offset
-of two segments closer than ``cut``; at most ``l + cut``); each fiber scans its 27
-neighbour cells, and across the boundary the row is shifted by the offset. Every
-candidate is confirmed with the exact segment-segment distance on its minimum image, so
-a pair is listed once (i < j) with the shift of j's image. Very small systems (< 32
-fibers) use all pairs."""
+(:func:`moldfiber.micro.chunks.chunk_pairs`): thin cells whatever the fibers' directions.
+Across a Lees-Edwards boundary whole fibers are binned, in cells at least
+``2 hl max|p_k| + cut`` wide in direction k (a bound on the centre offset of two segments
+closer than ``cut``; at most ``l + cut``); each fiber scans its 27 neighbour cells, and
+across the boundary the row is shifted by the offset. Every candidate is confirmed with
+the exact segment-segment distance on its minimum image, so a pair is listed once
+(i < j) with the shift of j's image. Very small systems (< 32 fibers) use all pairs.
+"""
 
 import numpy as np
 
