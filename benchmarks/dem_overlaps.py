@@ -68,7 +68,7 @@ def main(argv=None):
             print(f"    pair {a} {b}: s/hl {s[k] / hl:.3f}, t/hl {u[k] / hl:.3f}, |cos| {abs(p[a] @ p[b]):.5f}, "
                   f"x image shift {sh[k][0]:.3g} m, centre {np.round(x[a] * 1e6, 1)} um", flush=True)
 
-    kn0 = 4000.0 * FIBER.aspect_ratio * 900.0 * FIBER.length * flow.rate
+    kn0 = InteractionParams().resolved(FIBER, 900.0, flow.rate).contact_stiffness
     ip = InteractionParams(contact_stiffness=args.kn_factor * kn0, friction=args.friction)
     t0 = time.perf_counter()
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,

@@ -11,25 +11,16 @@ import numpy as np
 import pytest
 
 from moldfiber.micro import FiberSpec, PlanarElongation, simulate
-from moldfiber.micro.geometry import closest_params_numpy
+from moldfiber.micro.geometry import smallest_axis_distance
 from moldfiber.micro.rve import generate_rve
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
 
-def _min_gap_brute(x, p, hl, d, Lx, chunk=256):
+def _min_gap_brute(x, p, hl, d, Lx):
     """Smallest surface gap over all pairs, with the periodic images in x (numpy, brute force):
     the axis distance of the closest points minus d, for each pair on its nearest x image."""
-    n, g = len(x), np.inf
-    for i0 in range(0, n, chunk):
-        i, j = np.nonzero(np.arange(i0, min(i0 + chunk, n))[:, None] < np.arange(n)[None, :])
-        i = i + i0
-        dx = x[j] - x[i]
-        dx[:, 0] -= np.round(dx[:, 0] / Lx) * Lx
-        s, t = closest_params_numpy(x[i], p[i], x[i] + dx, p[j], hl)
-        r = np.linalg.norm(s[:, None] * p[i] - dx - t[:, None] * p[j], axis=1)
-        g = min(g, r.min() - d)
-    return g
+    return smallest_axis_distance(x, p, hl, np.array([Lx, 1.0, 1.0]), (True, False, False)) - d
 
 
 @pytest.fixture(scope="module")

@@ -242,6 +242,12 @@ def find_pairs(x, p, half_length, cut, lo, size, periodic, le_offset=0.0):
                          f"got size {size}, l + cut = {2 * half_length + cut}")
     if x.shape[0] < 2:
         return np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3))
+    if x.shape[0] >= 32 and le_offset == 0.0:
+        # fiber chunks in cells: 3-4 times faster where fibers point every way (the same pairs;
+        # 13904 fibers of the seed Table 6 RVE, 0.61 s against 1.81 s)
+        from .chunks import chunk_pairs   # here: chunks imports this module
+
+        return chunk_pairs(x, p, float(half_length), float(cut), lo, size, per)
     lo = np.array(lo, float)
     size = size.copy()
     for k in range(3):
@@ -256,11 +262,5 @@ def find_pairs(x, p, half_length, cut, lo, size, periodic, le_offset=0.0):
         ncell = np.maximum((ncell * (8 * x.shape[0] / np.prod(ncell)) ** (1 / 3)).astype(np.int64), 1)
     if x.shape[0] < 32:
         return _pairs_all(x, p, float(half_length), float(cut), size, per, float(le_offset))
-    if le_offset == 0.0:
-        # fiber chunks in cells: 3-4 times faster where fibers point every way (the same pairs;
-        # 13904 fibers of the seed Table 6 RVE, 0.61 s against 1.81 s)
-        from .chunks import chunk_pairs   # here: chunks imports this module
-
-        return chunk_pairs(x, p, float(half_length), float(cut), lo, size, per)
     return _pairs_cells(x, p, float(half_length), float(cut), lo, size,
                         ncell, per, float(le_offset))
