@@ -60,6 +60,10 @@ def test_two_segment_chain_relaxes_exponentially():
 
 @pytest.mark.parametrize("stiffness, stiff", [(10.0, True), (1e-3, False)])
 def test_chain_in_shear_stiff_follows_jeffery_soft_buckles(stiffness, stiff):
+    """A stiff chain turns with Jeffery's period (within 2 %), a soft one buckles. The stiff chain's
+    period converges slowly with the step (the explicit bending update): T/T_J = 1.0210 at
+    4000 steps, 1.0180 at 8000 (max_dt 0.005 s); the test passed at 2 % with 9588 steps before the
+    step control stopped re-growing from the short steps that end at an output."""
     G, mu = 2.0, 10.0
     base = FiberSpec(length=2e-4, diameter=1e-5, n_segments=4, youngs_modulus=1.0)
     # k_b = stiffness x the rotational drag of a segment x G
@@ -73,7 +77,7 @@ def test_chain_in_shear_stiff_follows_jeffery_soft_buckles(stiffness, stiff):
     L[0, 1] = G
     res = simulate(np.zeros((1, 3)), p0[None], fiber=fiber, flow=Unbounded(L=L), viscosity=mu,
                    t_end=(0.8 if stiff else 0.3) * T, n_out=801, interactions=OFF, initial_segments=(xs, ps),
-                   snapshot_every=1, control=StepControl(max_strain=0.05))
+                   snapshot_every=1, control=StepControl(max_strain=0.05, max_dt=0.005 if stiff else None))
     bend = max(bend_angles(s[2], 4).max() for s in res.snapshots)
     if not stiff:
         assert bend > 0.1, f"the soft chain should buckle; largest bend {bend:.3g} rad"

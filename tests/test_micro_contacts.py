@@ -127,3 +127,106 @@ def test_nearly_parallel_fibers_crossing_in_the_middle_stop_at_the_spring_gap():
     assert abs(gaps[-1] - expected) < 0.05 * r.delta_sur, (gaps[-1] / r.delta_sur, expected / r.delta_sur)
     assert all(xs[1, 2] > xs[0, 2] for _, xs, _ in res.snapshots)  # fiber 1 stays above
     assert np.all(res.min_gap[1:] > 0.0), res.min_gap / r.delta_sur
+
+
+def _approach(angle, n_steps, implicit):
+    """Crossed fibers pushed together from 0.8 delta_lub for the analytic time to reach 4 delta_sur
+    in ``n_steps`` equal steps; returns (t, h) at every step and the analytic h at those times."""
+    ip = InteractionParams(friction=0.0)
+    r = ip.resolved(FIBER, MU, 1.0)
+    h0, F = 0.8 * r.delta_lub, 1e-9
+    K = 6 * np.pi * MU * (FIBER.diameter / 2) ** 2 / np.sin(angle)
+    zperp = drag_coefficients(FIBER, MU)[1]
+    t_end = _t_of_h(4 * r.delta_sur, h0, F, K, zperp, r.delta_lub)
+    x, p = _crossed(angle, h0)
+    force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=n_steps + 1, interactions=ip,
+                   external_force=force, snapshot_every=1,
+                   control=StepControl(gap_fraction=1e3, max_dt=t_end / n_steps, implicit_films=implicit))
+    assert res.stats["steps"] == n_steps
+    h = np.array([s[1][1, 2] - s[1][0, 2] - FIBER.diameter for s in res.snapshots])
+    hh = np.geomspace(r.delta_sur, h0, 20001)
+    h_ref = np.interp(res.t, _t_of_h(hh, h0, F, K, zperp, r.delta_lub)[::-1], hh[::-1])
+    return res.t, h, h_ref
+
+
+@pytest.mark.parametrize("angle", [np.pi / 2, np.pi / 6])
+def test_implicit_films_converge_to_the_analytic_approach_at_first_order(angle):
+    """The film resistance at the end-of-step gap (backward Euler in h, ``StepControl.implicit_films``)
+    against the analytic h(t) with 16 to 128 equal steps: the error of the final gap (4 delta_sur)
+    halves with the step (observed order 0.85-1.15) and the film ends above the exact gap; the explicit resistance (at the
+    start-of-step gap) ends below it."""
+    errs = []
+    for n in (16, 32, 64, 128):
+        _, h, h_ref = _approach(angle, n, True)
+        assert h[-1] > h_ref[-1], "the implicit film was expected to close slower than the exact one"
+        assert np.max(np.abs(h - h_ref)) < 0.03 * h_ref[0]
+        errs.append((h[-1] - h_ref[-1]) / h_ref[-1])
+    order = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((order > 0.85) & (order < 1.15)), (errs, order)
+    assert errs[-1] < 0.03, errs
+    _, h, h_ref = _approach(angle, 8, False)
+    assert h[-1] < h_ref[-1], "the explicit film was expected to overshoot the exact gap"
+
+
+def test_an_implicit_film_cannot_overshoot_in_one_long_step():
+    """One step ten film time constants long (tau = K / F): the explicit resistance at the start gap
+    would move the fiber through the gap and far beyond (h_1 = h_0 (1 - 10) < 0); the implicit one
+    stops at the contact spring, above -delta_sur."""
+    ip = InteractionParams(friction=0.0)
+    r = ip.resolved(FIBER, MU, 1.0)
+    h0, F = 0.2 * r.delta_lub, 1e-9
+    K = 6 * np.pi * MU * (FIBER.diameter / 2) ** 2
+    x, p = _crossed(np.pi / 2, h0)
+    force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
+    for implicit, check in ((True, lambda g: g > -r.delta_sur), (False, lambda g: g < -r.delta_sur)):
+        res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=10 * K / F, n_out=2, interactions=ip,
+                       external_force=force, snapshot_every=1,
+                       control=StepControl(gap_fraction=1e3, max_move=1e3, max_dt=10 * K / F, implicit_films=implicit))
+        h = res.snapshots[-1][1][1, 2] - res.snapshots[-1][1][0, 2] - FIBER.diameter
+        assert res.stats["steps"] == 1 and check(h), (implicit, h / r.delta_sur)
+
+
+def test_a_fast_pair_beyond_the_lubrication_cut_off_cannot_jump_through_in_one_step():
+    """Crossed fibers 2 d apart (beyond delta_lub = 0.5 d, no interaction yet) driven together by a
+    force that closes 20 d in the one step max_dt allows (no other limit binds: max_move 1e3). The
+    gap rule on listed pairs beyond the cut-off shortens the step, the film then takes over and the
+    pair settles at the spring gap; without that rule the first step would put one fiber through the
+    other."""
+    ip = InteractionParams(friction=0.0)
+    r = ip.resolved(FIBER, MU, 1.0)
+    d = FIBER.diameter
+    zperp = drag_coefficients(FIBER, MU)[1]
+    F = 1e-9
+    t_end = 20 * d * zperp / (2 * F)  # free approach of 20 d
+    x, p = _crossed(np.pi / 2, 2 * d)
+    force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=2, interactions=ip,
+                   external_force=force, snapshot_every=1, control=StepControl(max_move=1e3, max_dt=t_end))
+    h = res.snapshots[-1][1][1, 2] - res.snapshots[-1][1][0, 2] - d
+    assert res.stats["limit_far"] >= 1
+    assert res.x[1, 2] > res.x[0, 2], "fiber 1 passed through fiber 0"
+    assert -r.delta_sur < h < r.delta_sur, h / r.delta_sur
+
+
+def test_a_fast_fiber_beyond_the_cut_off_from_a_wall_cannot_jump_through_it():
+    """The same for a fiber end and a wall: a fiber tilted 0.1 rad out of the z = 0 wall's plane, its
+    lower end 2 d above the wall, pushed at -F in z by a force that closes 20 d in one step."""
+    from moldfiber.micro import PlanarElongation
+
+    ip = InteractionParams(friction=0.0, contact_stiffness=16.0)  # the default at 1 1/s; the flow is nearly still
+    r = ip.resolved(FIBER, MU, 1.0)
+    d, a, hl = FIBER.diameter, FIBER.diameter / 2, FIBER.length / 2
+    zperp = drag_coefficients(FIBER, MU)[1]
+    F = 1e-9
+    t_end = 20 * d * zperp / F
+    tilt = 0.1
+    p = np.array([[np.cos(tilt), 0.0, np.sin(tilt)]])
+    x = np.array([[0.0, 0.0, a + 2 * d + hl * np.sin(tilt)]])
+    flow = PlanarElongation(rate=1e-9, size=(6e-4, 1e-3, 5e-4))
+    res = simulate(x, p, fiber=FIBER, flow=flow, viscosity=MU, t_end=t_end, n_out=2, interactions=ip,
+                   external_force=np.array([[0.0, 0.0, -F]]),
+                   control=StepControl(max_move=1e3, max_dt=t_end, max_strain=1.0))
+    end_gap = (res.x[:, 2] - hl * np.abs(res.p[:, 2]) - a)[0]
+    assert res.stats["limit_far"] >= 1
+    assert end_gap > -r.delta_sur, end_gap / r.delta_sur

@@ -97,8 +97,8 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset
     the ends by the roughness, continuous in between; it scales cn, ct and fs. Every
     other entry has weight 1; a mode-3 entry of weight 0 keeps its true gap h (the caller
     drops it from the contacts). Pairs whose closest gap is at or beyond ``dlub`` get that
-    gap in every mode and zero coefficients (only ``h``, ``wt`` and the coefficients are
-    written for them). Without an overlap along the axis, mode 1 is the closest
+    gap, the normal, arms and background velocity of their closest points in every mode and
+    zero coefficients (the step control keeps them from closing through the gap in one step). Without an overlap along the axis, mode 1 is the closest
     point and modes 2 and 3 are switched off (``h = inf``).
 
     The image shift ``ps`` of each pair is recomputed here (in place) from the
@@ -132,6 +132,17 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset
                 ct[q] = 0.0
                 fs[q] = 0.0
                 wf[q] = 0.0
+                # the closest points' geometry and background velocity still, for the step control
+                for k in range(3):
+                    nn[q, k] = dv[k] / max(dist, 1e-300)
+                    ri[q, k] = s * p[i, k]
+                    rj[q, k] = t * p[j, k]
+                for k in range(3):
+                    ui = U0[i, k] + (Om0[i, (k + 1) % 3] * ri[q, (k + 2) % 3] - Om0[i, (k + 2) % 3] * ri[q, (k + 1) % 3])
+                    uj = U0[j, k] + (Om0[j, (k + 1) % 3] * rj[q, (k + 2) % 3] - Om0[j, (k + 2) % 3] * rj[q, (k + 1) % 3])
+                    for l in range(3):
+                        uj += Lg[k, l] * ps[q, l]
+                    v0[q, k] = ui - uj
                 continue
             on = True
             if mode[q] == 1 or mode[q] == 2:
@@ -210,3 +221,36 @@ def wall_contacts(x, p, U0, Om0, walls, hl, a, K, dlub, dsur, kn, dt, cstick, mu
                 np.empty((0, 3)), *(np.empty(0) for _ in range(4)))
     res = [np.concatenate(v) for v in out]
     return tuple(np.ascontiguousarray(r) for r in res)
+
+
+def film_linearization(film, h, kl, kn_w, vn, dt, dlub, dsur, cn, fs, passive=False):
+    """Normal resistance and force of the films at the end-of-step gap, linearised at ``vn``.
+
+    A film (``film``: lubrication regime at the start of the step, gap ``h >= dsur``, prefactor
+    ``kl = K / sin(theta)`` times its weight) that approaches at ``vn < 0`` (m/s) carries the
+    normal force ``-c(h_1) v`` of the gap at the end of the step, ``h_1 = h + v dt``, with
+    ``c(h) = kl (1/max(h, dsur) - 1/dlub)`` (backward Euler in the gap: a loaded film closes
+    to ``h / (1 + dt / tau)`` instead of overshooting, ``tau = kl / F``). Newton's tangent at
+    ``vn``: while ``h_1 >= dsur``, ``c_t = kl (h / h_1^2 - 1/dlub)`` and the explicit force
+    ``-kl dt vn^2 / h_1^2``; once ``h_1 < dsur`` the resistance is frozen at ``c(dsur)`` and
+    the spring ``k_n (dsur - h_1)`` of the contact regime acts (``kn_w``: k_n times the weight).
+    The tangent's explicit part pulls the fibers together where the solve's approach falls short
+    of ``vn`` (Newton not converged), so the last solve of a step that has no converged
+    linearisation takes ``passive``: the resistance ``c(h_1)`` alone (``c(dsur) + k_n dt`` where the
+    film would touch), which only resists motion. Every other entry keeps ``cn``, ``fs``.
+    Returns (cn, fs) as new arrays."""
+    app = film & (vn < 0.0)
+    cn = cn.copy()
+    fs = fs.copy()
+    if not app.any():
+        return cn, fs
+    hq, kq, vq = h[app], kl[app], vn[app]
+    h1 = hq + vq * dt
+    touch = h1 < dsur
+    h1 = np.maximum(h1, dsur)
+    if passive:
+        cn[app] = np.where(touch, kq * (1.0 / dsur - 1.0 / dlub) + kn_w[app] * dt, kq * (1.0 / h1 - 1.0 / dlub))
+        return cn, fs
+    cn[app] = np.where(touch, kq * (1.0 / dsur - 1.0 / dlub) + kn_w[app] * dt, kq * (hq / (h1 * h1) - 1.0 / dlub))
+    fs[app] = np.where(touch, kn_w[app] * (dsur - hq), -kq * dt * vq * vq / (h1 * h1))
+    return cn, fs

@@ -2,11 +2,15 @@
 
 Per step: (1) candidate pairs from the Verlet list (rebuilt when a bound on
 the relative motion exceeds the skin), (2) contact coefficients of the regime
-law, (3) PCG for the disturbance velocities with a few sweeps of the
-stick/slip decision for Coulomb friction, (4) the step size: at most
+law, (3) PCG for the disturbance velocities, solved a few times per step: each
+re-solve adds the contacts that exceed the Coulomb limit to the slipping ones and
+re-linearises the lubrication films at the end-of-step gap (Newton; see
+:func:`~moldfiber.micro.contacts.film_linearization`), (4) the step size: at most
 ``max_strain`` of imposed strain, no approaching gap may close by more than
-``gap_fraction`` of ``max(h, delta_sur)``, no fiber end moves more than
-``max_move`` diameters relative to the flow, (5) the update: the background
+``gap_fraction`` of ``max(h, delta_sur)``: contacts, films, listed pairs beyond
+the lubrication cut-off and fiber ends near walls (so nothing closes through the
+cut-off unseen), no fiber end moves more than ``max_move`` diameters relative to
+the flow, (5) the update: the background
 motion exactly (``x <- expm(L dt) x``, ``p <- expm((W + xi D) dt) p``), the
 disturbance by an explicit Euler step, then ``p`` renormalised.
 """
@@ -18,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .chains import ChainModel, chain_segments
-from .contacts import pair_contacts, wall_contacts
+from .contacts import film_linearization, pair_contacts, wall_contacts
 from .hydro import drag_coefficients, jeffery_omega, propagator
 from .neighbours import find_pairs
 from .params import FiberSpec, InteractionParams
@@ -35,17 +39,38 @@ class StepControl:
     ----------
     max_strain : imposed strain per step (rate x dt), - (0.01).
     gap_fraction : an approaching gap h closes by at most this fraction of max(h, delta_sur) per
-        step, - (0.8: on the 3337-fiber random RVE below, to strain 0.5, 118 steps and 18706 PCG
-        iterations, smallest gap 0.0003 d; 0.5: 164 steps, 23725 iterations; 1.0: 90 steps, a
-        contact at -0.0027 d; A11 the same to 1e-4).
-    max_move : largest end displacement relative to the flow per step, in fiber diameters, -.
+        step, - (0.8: with explicit films, on the 3337-fiber random RVE below, to strain 0.5, 118
+        steps and 18706 PCG iterations, smallest gap 0.0003 d; 0.5: 164 steps, 23725 iterations;
+        1.0: 90 steps, a contact at -0.0027 d; A11 the same to 1e-4. With implicit films the
+        closure is that of the end-of-step resistance and the same limit rarely binds).
+    implicit_films : the lubrication resistance of an approaching film at its end-of-step gap
+        (backward Euler in h, Newton in the re-solves) instead of at its start gap (True). An
+        explicit film under a load F must not close by more than a fraction of itself per step,
+        i.e. dt < tau = K / F, and in a random packing some film always sets that limit (1159
+        steps for the seed Table 6 run, 580 per unit strain). Implicit: a loaded film closes to
+        about h / (1 + dt / tau) and the imposed strain sets the step; on the RVE below to
+        strain 0.5, 50 steps and 9167 PCG iterations against 121 and 18813, smallest gap +0.0006 d
+        against +0.0001 d, A within 6e-5 of a run at a quarter of the strain per step. Validated
+        against the analytic two-fiber approach: first order in dt (tests/test_micro_contacts.py).
+    film_tol : a re-solve is needed while a film's end gap moved by more than this fraction of
+        itself since its linearisation, -.
+    max_move : largest end displacement relative to the flow per step, in fiber diameters, -; None:
+        0.2 for chains (their joints and bending follow the disturbance motion: at 1.0 a stiff
+        chain's period in shear is off Jeffery's by 2.1 %), else 1.0. (1.0: an accuracy cap on the explicit disturbance update. It was 0.2, the guard against a pair
+        beyond the lubrication cut-off (0.5 d) closing through it unseen; that guard is now the
+        gap rule applied to those pairs and to fiber ends near walls. A cluster held together by
+        its contacts moves against the elongation at about rate x its size, so at 0.2 d the
+        motion set 129 of the first 168 steps of the seed Table 6 run to strain 0.75; without the
+        cap, 92 steps, A the same to 1e-4).
     min_dt_fraction : the smallest step as a fraction of the strain-limited one, -.
+    max_dt : None or the longest step, s (None: ``max_strain / rate``, or ``t_end / 100`` without
+        a flow; force-driven tests set it).
     cg_tol, cg_maxiter : PCG relative residual and iteration cap. 1e-4: on a random 18.2 % RVE
         (3337 fibers, ``generate_rve(method="grow")``) to Hencky strain 0.5 (gap_fraction 0.5),
         23725 PCG iterations against 50334 at 1e-6 and 63143 at 1e-7, with A and the five layers' A within
         7e-6 of the 1e-7 run (``python benchmarks/dem_tolerance.py``); 1e-6 was
         2.8 times faster than 1e-9 on a 15 % RVE.
-    friction_sweeps : stick/slip re-solves per step.
+    friction_sweeps : re-solves per step (stick/slip decision and film Newton updates).
     dt_growth : a step is at most this factor longer than the last one, - (1.1: where the gap
         closure limits nearly every step, as in random RVEs, a step that asks for more than the
         limit is solved again; on the 3337-fiber RVE above, at cg_tol 1e-6 and gap_fraction 0.5,
@@ -54,17 +79,26 @@ class StepControl:
 
     max_strain: float = 0.01
     gap_fraction: float = 0.8
-    max_move: float = 0.2
+    max_move: float | None = None
     min_dt_fraction: float = 1e-3
+    max_dt: float | None = None
     cg_tol: float = 1e-4
     cg_maxiter: int = 2000
     friction_sweeps: int = 3
     dt_growth: float = 1.1
+    implicit_films: bool = True
+    film_tol: float = 0.1
 
     def __post_init__(self):
-        for k in ("max_strain", "gap_fraction", "max_move", "min_dt_fraction", "cg_tol"):
+        if self.max_move is not None and not self.max_move > 0:
+            raise ValueError(f"StepControl.max_move must be None or > 0 (diameters), got {self.max_move!r}")
+        for k in ("max_strain", "gap_fraction", "min_dt_fraction", "cg_tol"):
             if not getattr(self, k) > 0:
                 raise ValueError(f"StepControl.{k} must be > 0, got {getattr(self, k)!r}")
+        if self.max_dt is not None and not self.max_dt > 0:
+            raise ValueError(f"StepControl.max_dt must be None or > 0 (s), got {self.max_dt!r}")
+        if not self.film_tol > 0:
+            raise ValueError(f"StepControl.film_tol must be > 0, got {self.film_tol!r}")
         if not self.dt_growth >= 1.0:
             raise ValueError(f"StepControl.dt_growth must be >= 1, got {self.dt_growth!r}")
 
@@ -156,6 +190,8 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     K = 6.0 * np.pi * viscosity * a * a
     dt_nom = control.max_strain / rate if rate > 0 else t_end / 100.0
+    if control.max_dt is not None:
+        dt_nom = min(dt_nom, control.max_dt) if rate > 0 else control.max_dt
     chain = None
     if fiber.n_segments > 1:
         # the bodies of the balance are the segments; A and the layers use the fibers
@@ -171,6 +207,7 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
         dt_nom = min(dt_nom, chain.dt_limit())
     N = len(x)
     dt_min = control.min_dt_fraction * dt_nom
+    max_move = control.max_move if control.max_move is not None else (0.2 if chain is not None else 1.0)
     cut = d + ip.delta_lub + ip.skin
     # Verlet list: the axis distance of two segments changes through the background motion
     # at most at |L| D + 2 hl |D|_2 for a distance D (every point of a rigid Jeffery segment
@@ -187,7 +224,8 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     A_layers = np.empty((n_out, n_layers, 3, 3))
     min_gap = np.full(n_out, np.inf)
     snaps = []
-    stats = dict(steps=0, rebuilds=0, cg_iterations=0, slips=0, dt_limited=0,
+    stats = dict(steps=0, rebuilds=0, cg_iterations=0, solves=0, slips=0, film_updates=0, dt_limited=0,
+                 limit_film=0, limit_contact=0, limit_far=0, limit_move=0,
                  t_neighbours=0.0, t_contacts=0.0, t_solve=0.0, t_update=0.0, n_fibers=N)
 
     def fibers(t):
@@ -214,11 +252,16 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
     pairs = None
     t_build, disp = 0.0, np.zeros(N)
     y = np.zeros((N, 6))
-    dt = dt_nom
+    dt = dt_want = dt_nom
     prop_cache = {}
     empty_i = np.empty(0, np.int64)
     while k_out < n_out:
-        dt = min(dt_nom, control.dt_growth * dt, t_out[k_out] - t)
+        # the controller's step grows from the last step it chose, not from a step cut short to hit
+        # an output time (a sliver of 1e-15 s would otherwise take hundreds of steps to grow back);
+        # a remainder below two steps is split evenly
+        dt_want = min(dt_nom, control.dt_growth * dt_want)
+        left = t_out[k_out] - t
+        dt = left if left <= dt_want * (1.0 + 1e-9) else (0.5 * left if left < 2.0 * dt_want else dt_want)
         lo, size, per, off = flow.box(t)
         t0 = clock()
         if ip.enabled and (pairs is None or skin_rate * (t - t_build) + 2.0 * disp.max(initial=0.0) > ip.skin):
@@ -261,6 +304,8 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 wc = wall_contacts(x, p, U0, Om0, flow.walls(t), hl, a, K, ip.delta_lub, ip.delta_sur,
                                    ip.contact_stiffness, dt, ip.stick_resistance, ip.wall_friction)
                 act = (h < ip.delta_lub) & (wt > 0.0)
+                far = (h >= ip.delta_lub) & np.isfinite(h) & (mode <= 1)
+                far_pairs = (ci_p[far], cj_p[far], ri[far], rj[far], nn[far], v0[far], h[far])
                 h_seen = min(h.min(initial=np.inf), wc[3].min(initial=np.inf))
                 ci = np.concatenate([ci_p[act], wc[0]])
                 cj = np.concatenate([cj_p[act], np.full(len(wc[0]), -1, np.int64)])
@@ -276,6 +321,7 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 wt = np.concatenate([wt[act], np.ones(len(wc[0]))])
                 muc = np.concatenate([np.full(act.sum(), ip.friction), np.full(len(wc[0]), ip.wall_friction)])
             else:
+                far_pairs = None
                 ci = cj = empty_i
                 ri = rj = nn = v0 = np.empty((0, 3))
                 h = cn = ct = fs = wf = wt = muc = np.empty(0)
@@ -294,49 +340,89 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 muc = np.concatenate([muc, np.zeros(m)])
                 wt = np.concatenate([wt, np.ones(m)])
                 joint = np.concatenate([joint, np.ones(m, bool)])
-            fe = fs[:, None] * nn
+            # films (lubrication regime at the start of the step): resistance at the end-of-step gap
+            film = (h >= ip.delta_sur) & (cn > 0.0) & ~joint if control.implicit_films else np.zeros(len(ci), bool)
+            kl = np.where(film, cn / np.maximum(1.0 / np.maximum(h, ip.delta_sur) - 1.0 / ip.delta_lub, 1e-300), 0.0)
+            kn_w = wt * ip.contact_stiffness
+            cn_expl, fs_expl = cn, fs
+            vn_lin = None
+            if film.any():
+                vn_lin = np.einsum("qi,qi->q", v0 + _contact_velocity(y, ci, cj, ri, rj), nn)
             t2 = clock()
             stats["t_contacts"] += t2 - t1
             for sweep in range(control.friction_sweeps + 1):
                 if len(ci) == 0 and not fext.any():
                     y[:] = 0.0
                     break
+                if vn_lin is not None:
+                    cn, fs = film_linearization(film, h, kl, kn_w, vn_lin, dt, ip.delta_lub, ip.delta_sur,
+                                                cn_expl, fs_expl, passive=sweep == control.friction_sweeps)
+                fe = fs[:, None] * nn
+                if sweep:
+                    fe[slip_all] -= f_slip[slip_all]
                 b = fext.copy()
                 contact_rhs(N, ci, cj, ri, rj, nn, cn, ct, v0, fe, b)
                 y, its, res = pcg(b, p, zeta, ci, cj, ri, rj, nn, cn, ct, y, control.cg_tol, control.cg_maxiter)
                 stats["cg_iterations"] += its
-                if not np.any((ct > 0) & ~joint):
+                stats["solves"] += 1
+                if sweep == control.friction_sweeps:
                     break
                 vrel = v0 + _contact_velocity(y, ci, cj, ri, rj)
                 vn = np.einsum("qi,qi->q", vrel, nn)
-                vt = vrel - vn[:, None] * nn
-                vtn = np.linalg.norm(vt, axis=1)
-                fn = np.maximum(fs - np.where(h < ip.delta_sur, wt * ip.contact_stiffness * dt, 0.0) * vn, 0.0)
-                slip = (ct > 0) & ~joint & (ct * vtn > wf * muc * fn)
-                if not slip.any():
+                moved = False
+                if vn_lin is not None:
+                    # Newton on the films: re-linearise where the end gap moved by more than film_tol
+                    h1 = np.maximum(h + np.minimum(vn_lin, 0.0) * dt, ip.delta_sur)
+                    off_lin = film & (np.abs(np.minimum(vn, 0.0) - np.minimum(vn_lin, 0.0)) * dt
+                                      > control.film_tol * h1)
+                    moved = bool(off_lin.any())
+                    stats["film_updates"] += int(off_lin.sum())
+                    vn_lin = vn
+                if sweep == 0:
+                    slip_all = np.zeros(len(ci), bool)
+                    f_slip = np.zeros((len(ci), 3))
+                slip = np.zeros(len(ci), bool)
+                if np.any((ct > 0) & ~joint):
+                    vt = vrel - vn[:, None] * nn
+                    vtn = np.linalg.norm(vt, axis=1)
+                    fn = np.maximum(fs - np.where(h < ip.delta_sur, wt * ip.contact_stiffness * dt, 0.0) * vn, 0.0)
+                    slip = (ct > 0) & ~joint & (ct * vtn > wf * muc * fn)
+                if not slip.any() and not moved:
                     break
-                stats["slips"] += int(slip.sum())
-                tdir = vt[slip] / np.maximum(vtn[slip], 1e-300)[:, None]
-                fe[slip] -= (wf * muc * fn)[slip][:, None] * tdir
-                ct = np.where(slip, 0.0, ct)
+                if slip.any():
+                    stats["slips"] += int(slip.sum())
+                    tdir = vt[slip] / np.maximum(vtn[slip], 1e-300)[:, None]
+                    f_slip[slip] = (wf * muc * fn)[slip][:, None] * tdir
+                    slip_all |= slip
+                    ct = np.where(slip, 0.0, ct)
             t3 = clock()
             stats["t_solve"] += t3 - t2
             t1 = t3
             # step size from the gap closure and the disturbance motion
-            dt_new = dt
+            dt_lim, limit = np.inf, None
             if len(ci):
                 vn = np.einsum("qi,qi->q", v0 + _contact_velocity(y, ci, cj, ri, rj), nn)
                 appr = vn < 0
                 if appr.any():
-                    dt_new = min(dt_new, np.min(control.gap_fraction * np.maximum(h[appr], ip.delta_sur)
-                                                / -vn[appr]))
+                    lim = control.gap_fraction * np.maximum(h[appr], ip.delta_sur) / -vn[appr]
+                    q = int(np.argmin(lim))
+                    dt_lim = lim[q]
+                    limit = "limit_film" if h[appr][q] >= ip.delta_sur else "limit_contact"
+            if far_pairs is not None:
+                # pairs and fiber ends beyond the lubrication cut-off must not close through it in one step
+                lim = _far_limit(y, far_pairs, x, p, U0, Om0, flow.walls(t), hl, a, ip.delta_lub, control.gap_fraction)
+                if lim < dt_lim:
+                    dt_lim, limit = lim, "limit_far"
             move = np.linalg.norm(y[:, :3], axis=1) + hl * np.linalg.norm(y[:, 3:], axis=1)
-            if move.max(initial=0.0) > 0:
-                dt_new = min(dt_new, control.max_move * d / move.max())
-            dt_new = max(dt_new, dt_min)
+            if move.max(initial=0.0) > 0 and max_move * d / move.max() < dt_lim:
+                dt_lim, limit = max_move * d / move.max(), "limit_move"
+            dt_new = max(min(dt, dt_lim), dt_min)
             if dt_new >= 0.8 * dt:
+                dt_want = max(min(dt_want, dt_lim), dt_min)
+                if dt_lim < dt_nom:
+                    stats[limit] += 1
                 break
-            dt = dt_new
+            dt = dt_want = dt_new
             stats["dt_limited"] += 1
         min_gap[k_out] = min(min_gap[k_out], h_seen)
         t4 = clock()
@@ -358,9 +444,12 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
         stats["t_update"] += clock() - t4
         if t >= t_out[k_out] - 1e-12 * max(t_end, 1.0):
             record(k_out, t)
-            log.info("DEM t = %.4g s (%d/%d outputs): %d steps, %d PCG iterations, smallest gap %.3g d, "
-                     "A11 A22 A33 = %.4f %.4f %.4f", t, k_out, n_out - 1, stats["steps"], stats["cg_iterations"],
-                     min_gap[k_out] / d, A[k_out, 0, 0], A[k_out, 1, 1], A[k_out, 2, 2])
+            log.info("DEM t = %.4g s (%d/%d outputs): %d steps (step set by films %d, contacts %d, far pairs %d, motion %d), "
+                     "%d PCG iterations in %d solves, smallest gap %.3g d, A11 A22 A33 = %.4f %.4f %.4f", t, k_out,
+                     n_out - 1, stats["steps"], stats["limit_film"], stats["limit_contact"], stats["limit_far"],
+                     stats["limit_move"],
+                     stats["cg_iterations"], stats["solves"], min_gap[k_out] / d, A[k_out, 0, 0], A[k_out, 1, 1],
+                     A[k_out, 2, 2])
             k_out += 1
     strain = rate * t_out
     xf, pf = fibers(t)
@@ -378,3 +467,25 @@ def _contact_velocity(y, ci, cj, ri, rj):
     jj = np.where(wall, 0, cj)
     vj = y[jj, :3] + np.cross(y[jj, 3:], rj)
     return v - np.where(wall[:, None], 0.0, vj)
+
+
+def _far_limit(y, far_pairs, x, p, U0, Om0, walls, hl, a, dlub, gap_fraction):
+    """The longest step (s) in which no listed pair beyond the lubrication cut-off and no fiber
+    end beyond it from a wall closes by more than ``gap_fraction`` of its gap, at the velocities
+    of this step (background plus disturbance y)."""
+    ci, cj, ri, rj, nn, v0, h = far_pairs
+    lim = np.inf
+    if len(ci):
+        vn = np.einsum("qi,qi->q", v0 + _contact_velocity(y, ci, cj, ri, rj), nn)
+        appr = vn < 0
+        if appr.any():
+            lim = np.min(gap_fraction * h[appr] / -vn[appr])
+    for nrm, pt, vel in walls:
+        for sgn in (-1.0, 1.0):
+            r = sgn * hl * p
+            gap = (x + r - pt) @ nrm - a
+            vn = (U0 + y[:, :3] + np.cross(Om0 + y[:, 3:], r) - vel) @ nrm
+            appr = (gap >= dlub) & (vn < 0)
+            if appr.any():
+                lim = min(lim, np.min(gap_fraction * gap[appr] / -vn[appr]))
+    return lim
