@@ -29,6 +29,12 @@ def test_interaction_and_control_errors():
         StepControl(max_strain=0.0)
     with pytest.raises(ValueError, match="dt_growth must be >= 1"):
         StepControl(dt_growth=0.9)
+    with pytest.raises(ValueError, match="StepControl.film_tol must be > 0"):
+        StepControl(film_tol=0.0)
+    with pytest.raises(ValueError, match="StepControl.max_dt must be None or > 0"):
+        StepControl(max_dt=-1.0)
+    with pytest.raises(ValueError, match="StepControl.max_move must be None or > 0"):
+        StepControl(max_move=0.0)
 
 
 def test_flow_errors():

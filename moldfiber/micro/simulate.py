@@ -50,18 +50,24 @@ class StepControl:
         steps for the seed Table 6 run, 580 per unit strain). Implicit: a loaded film closes to
         about h / (1 + dt / tau) and the imposed strain sets the step; on the RVE below to
         strain 0.5, 50 steps and 9167 PCG iterations against 121 and 18813, smallest gap +0.0006 d
-        against +0.0001 d, A within 6e-5 of a run at a quarter of the strain per step. Validated
-        against the analytic two-fiber approach: first order in dt (tests/test_micro_contacts.py).
+        against +0.0001 d. Validated against the analytic two-fiber approach: first order in dt
+        (tests/test_micro_contacts.py).
+        Run time against error (``python benchmarks/dem_tolerance.py``, the RVE below to strain
+        0.5, |A - A_ref| against a run at a quarter of the strain per step, cg_tol 1e-7 and
+        gap_fraction 0.2): implicit 31 / 50 / 100 steps at max_strain 0.02 / 0.01 / 0.005 give
+        1.2e-4 / 7.0e-5 / 3.8e-5, explicit (max_move 0.2) 112 steps 2.7e-5; the error is the
+        step's, about first order, and the scheme lets the step follow the imposed strain.
     film_tol : a re-solve is needed while a film's end gap moved by more than this fraction of
         itself since its linearisation, -.
     max_move : largest end displacement relative to the flow per step, in fiber diameters, -; None:
-        0.2 for chains (their joints and bending follow the disturbance motion: at 1.0 a stiff
-        chain's period in shear is off Jeffery's by 2.1 %), else 1.0. (1.0: an accuracy cap on the explicit disturbance update. It was 0.2, the guard against a pair
+        1.0 for rigid fibers, an accuracy cap on the explicit disturbance update, and 0.2 for
+        chains (their joints and bending follow the disturbance motion; at 1.0 a stiff chain's
+        period in shear is off Jeffery's by 2.1 %). It was 0.2 for all, the guard against a pair
         beyond the lubrication cut-off (0.5 d) closing through it unseen; that guard is now the
-        gap rule applied to those pairs and to fiber ends near walls. A cluster held together by
-        its contacts moves against the elongation at about rate x its size, so at 0.2 d the
-        motion set 129 of the first 168 steps of the seed Table 6 run to strain 0.75; without the
-        cap, 92 steps, A the same to 1e-4).
+        gap rule on those pairs and on fiber ends near walls. A cluster held together by its
+        contacts moves against the elongation at about rate x its size, so at 0.2 d the motion
+        set 129 of the first 168 steps of the seed Table 6 run to strain 0.75; without the cap,
+        92 steps, A the same to 1e-4.
     min_dt_fraction : the smallest step as a fraction of the strain-limited one, -.
     max_dt : None or the longest step, s (None: ``max_strain / rate``, or ``t_end / 100`` without
         a flow; force-driven tests set it).
@@ -70,7 +76,9 @@ class StepControl:
         23725 PCG iterations against 50334 at 1e-6 and 63143 at 1e-7, with A and the five layers' A within
         7e-6 of the 1e-7 run (``python benchmarks/dem_tolerance.py``); 1e-6 was
         2.8 times faster than 1e-9 on a 15 % RVE.
-    friction_sweeps : re-solves per step (stick/slip decision and film Newton updates).
+    friction_sweeps : re-solves per step (stick/slip decision and film Newton updates); 2: on the
+        RVE below to strain 0.5, 150 solves and 9656 PCG iterations against 195 and 10703 at 3, A
+        within 6.9e-5 of the reference run against 7.0e-5.
     dt_growth : a step is at most this factor longer than the last one, - (1.1: where the gap
         closure limits nearly every step, as in random RVEs, a step that asks for more than the
         limit is solved again; on the 3337-fiber RVE above, at cg_tol 1e-6 and gap_fraction 0.5,
@@ -84,7 +92,7 @@ class StepControl:
     max_dt: float | None = None
     cg_tol: float = 1e-4
     cg_maxiter: int = 2000
-    friction_sweeps: int = 3
+    friction_sweeps: int = 2
     dt_growth: float = 1.1
     implicit_films: bool = True
     film_tol: float = 0.1
