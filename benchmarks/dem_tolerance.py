@@ -42,7 +42,7 @@ def main(argv=None):
                 ("gap_fraction 0.5", dict(gap_fraction=0.5)),
                 ("max_strain 0.005", dict(max_strain=0.005)),
                 ("max_strain 0.02", dict(max_strain=0.02)),
-                ("friction_sweeps 2", dict(friction_sweeps=2))]
+                ("friction_sweeps 3", dict(friction_sweeps=3))]
     ref = None
     for name, kw in settings:
         t0 = time.perf_counter()
