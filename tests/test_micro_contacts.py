@@ -27,8 +27,9 @@ def _t_of_h(h, h0, F, K, zperp, dlub):
     return ((zperp - 2 * K / dlub) * (h0 - h) + 2 * K * np.log(h0 / h)) / (2 * F)
 
 
-@pytest.mark.parametrize("angle", [np.pi / 2, np.pi / 6])
-def test_crossed_fibers_follow_the_analytic_lubrication_approach(angle):
+def _pushed_together(angle):
+    """Crossed fibers at 0.8 delta_lub pushed together by +-F = 1 nN for the analytic time to reach
+    4 delta_sur: (ip, resolved ip, h0, F, K, zperp, t_end, x, p, force)."""
     ip = InteractionParams(friction=0.0)
     r = ip.resolved(FIBER, MU, 1.0)
     h0, F = 0.8 * r.delta_lub, 1e-9
@@ -37,6 +38,12 @@ def test_crossed_fibers_follow_the_analytic_lubrication_approach(angle):
     t_end = _t_of_h(4 * r.delta_sur, h0, F, K, zperp, r.delta_lub)
     x, p = _crossed(angle, h0)
     force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
+    return ip, r, h0, F, K, zperp, t_end, x, p, force
+
+
+@pytest.mark.parametrize("angle", [np.pi / 2, np.pi / 6])
+def test_crossed_fibers_follow_the_analytic_lubrication_approach(angle):
+    ip, r, h0, F, K, zperp, t_end, x, p, force = _pushed_together(angle)
     res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=41, interactions=ip,
                    external_force=force, snapshot_every=1, control=StepControl(gap_fraction=0.02))
     h = np.array([s[1][1, 2] - s[1][0, 2] - FIBER.diameter for s in res.snapshots])
@@ -132,14 +139,7 @@ def test_nearly_parallel_fibers_crossing_in_the_middle_stop_at_the_spring_gap():
 def _approach(angle, n_steps, implicit):
     """Crossed fibers pushed together from 0.8 delta_lub for the analytic time to reach 4 delta_sur
     in ``n_steps`` equal steps; returns (t, h) at every step and the analytic h at those times."""
-    ip = InteractionParams(friction=0.0)
-    r = ip.resolved(FIBER, MU, 1.0)
-    h0, F = 0.8 * r.delta_lub, 1e-9
-    K = 6 * np.pi * MU * (FIBER.diameter / 2) ** 2 / np.sin(angle)
-    zperp = drag_coefficients(FIBER, MU)[1]
-    t_end = _t_of_h(4 * r.delta_sur, h0, F, K, zperp, r.delta_lub)
-    x, p = _crossed(angle, h0)
-    force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
+    ip, r, h0, F, K, zperp, t_end, x, p, force = _pushed_together(angle)
     res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=n_steps + 1, interactions=ip,
                    external_force=force, snapshot_every=1,
                    control=StepControl(gap_fraction=1e3, max_dt=t_end / n_steps, implicit_films=implicit))

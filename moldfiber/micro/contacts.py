@@ -79,6 +79,21 @@ def _axis_distance(xi, pi, cj, pj, s, t, dv):
     return np.sqrt(dist2)
 
 
+@jit
+def _arms_and_background(q, i, j, s, t, p, U0, Om0, Lg, ps, ri, rj, v0):
+    """Entry q's arms ``ri = s p_i``, ``rj = t p_j`` and the background relative velocity of the two
+    points: u_inf at the centres (+ the image's L shift) and the Jeffery rotation."""
+    for k in range(3):
+        ri[q, k] = s * p[i, k]
+        rj[q, k] = t * p[j, k]
+    for k in range(3):
+        ui = U0[i, k] + (Om0[i, (k + 1) % 3] * ri[q, (k + 2) % 3] - Om0[i, (k + 2) % 3] * ri[q, (k + 1) % 3])
+        uj = U0[j, k] + (Om0[j, (k + 1) % 3] * rj[q, (k + 2) % 3] - Om0[j, (k + 2) % 3] * rj[q, (k + 1) % 3])
+        for l in range(3):
+            uj += Lg[k, l] * ps[q, l]
+        v0[q, k] = ui - uj
+
+
 @pjit
 def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset, hl, a, min_sin, K, dlub, dsur,
                   kn, dt, cstick, mu_f, ri, rj, nn, h, v0, cn, ct, fs, wf, wt):
@@ -135,14 +150,7 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset
                 # the closest points' geometry and background velocity still, for the step control
                 for k in range(3):
                     nn[q, k] = dv[k] / max(dist, 1e-300)
-                    ri[q, k] = s * p[i, k]
-                    rj[q, k] = t * p[j, k]
-                for k in range(3):
-                    ui = U0[i, k] + (Om0[i, (k + 1) % 3] * ri[q, (k + 2) % 3] - Om0[i, (k + 2) % 3] * ri[q, (k + 1) % 3])
-                    uj = U0[j, k] + (Om0[j, (k + 1) % 3] * rj[q, (k + 2) % 3] - Om0[j, (k + 2) % 3] * rj[q, (k + 1) % 3])
-                    for l in range(3):
-                        uj += Lg[k, l] * ps[q, l]
-                    v0[q, k] = ui - uj
+                _arms_and_background(q, i, j, s, t, p, U0, Om0, Lg, ps, ri, rj, v0)
                 continue
             on = True
             if mode[q] == 1 or mode[q] == 2:
@@ -177,16 +185,7 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset
             c1 = p[i, 2] * p[j, 0] - p[i, 0] * p[j, 2]
             c2 = p[i, 0] * p[j, 1] - p[i, 1] * p[j, 0]
             sin_t = max(np.sqrt(c0 * c0 + c1 * c1 + c2 * c2), min_sin)
-            for k in range(3):
-                ri[q, k] = s * p[i, k]
-                rj[q, k] = t * p[j, k]
-            # background velocities: u_inf at the centre (+ the image's L shift) and Jeffery rotation
-            for k in range(3):
-                ui = U0[i, k] + (Om0[i, (k + 1) % 3] * ri[q, (k + 2) % 3] - Om0[i, (k + 2) % 3] * ri[q, (k + 1) % 3])
-                uj = U0[j, k] + (Om0[j, (k + 1) % 3] * rj[q, (k + 2) % 3] - Om0[j, (k + 2) % 3] * rj[q, (k + 1) % 3])
-                for l in range(3):
-                    uj += Lg[k, l] * ps[q, l]
-                v0[q, k] = ui - uj
+            _arms_and_background(q, i, j, s, t, p, U0, Om0, Lg, ps, ri, rj, v0)
             c_n, c_t, f_s, w_f = regime(h[q], sin_t, K, dlub, dsur, kn, dt, cstick, mu_f)
             cn[q] = w * c_n
             ct[q] = w * c_t
