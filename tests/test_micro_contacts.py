@@ -154,8 +154,8 @@ def _approach(angle, n_steps, implicit):
 def test_implicit_films_converge_to_the_analytic_approach_at_first_order(angle):
     """The film resistance at the end-of-step gap (backward Euler in h, ``StepControl.implicit_films``)
     against the analytic h(t) with 16 to 128 equal steps: the error of the final gap (4 delta_sur)
-    halves with the step (observed order 0.85-1.15) and the film ends above the exact gap; the explicit resistance (at the
-    start-of-step gap) ends below it."""
+    halves with the step (observed order 0.85-1.15) and the film ends above the exact gap; the
+    explicit resistance (at the start-of-step gap) ends below it."""
     errs = []
     for n in (16, 32, 64, 128):
         _, h, h_ref = _approach(angle, n, True)

@@ -113,8 +113,9 @@ def pair_contacts(x, p, U0, Om0, Lg, pi, pj, ps, mode, size, periodic, le_offset
     other entry has weight 1; a mode-3 entry of weight 0 keeps its true gap h (the caller
     drops it from the contacts). Pairs whose closest gap is at or beyond ``dlub`` get that
     gap, the normal, arms and background velocity of their closest points in every mode and
-    zero coefficients (the step control keeps them from closing through the gap in one step). Without an overlap along the axis, mode 1 is the closest
-    point and modes 2 and 3 are switched off (``h = inf``).
+    zero coefficients (the step control keeps them from closing through the gap in one step).
+    Without an overlap along the axis, mode 1 is the closest point and modes 2 and 3 are
+    switched off (``h = inf``).
 
     The image shift ``ps`` of each pair is recomputed here (in place) from the
     current positions and Lees-Edwards offset: fibers are wrapped into the box
