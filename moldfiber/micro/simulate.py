@@ -453,11 +453,10 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
         if t >= t_out[k_out] - 1e-12 * max(t_end, 1.0):
             record(k_out, t)
             log.info("DEM t = %.4g s (%d/%d outputs): %d steps (step set by films %d, contacts %d, far pairs %d, "
-                     "motion %d), %d PCG iterations in %d solves, smallest gap %.3g d, A11 A22 A33 = %.4f %.4f %.4f", t, k_out,
-                     n_out - 1, stats["steps"], stats["limit_film"], stats["limit_contact"], stats["limit_far"],
-                     stats["limit_move"],
-                     stats["cg_iterations"], stats["solves"], min_gap[k_out] / d, A[k_out, 0, 0], A[k_out, 1, 1],
-                     A[k_out, 2, 2])
+                     "motion %d), %d PCG iterations in %d solves, smallest gap %.3g d, A11 A22 A33 = %.4f %.4f %.4f",
+                     t, k_out, n_out - 1, stats["steps"], stats["limit_film"], stats["limit_contact"],
+                     stats["limit_far"], stats["limit_move"], stats["cg_iterations"], stats["solves"],
+                     min_gap[k_out] / d, A[k_out, 0, 0], A[k_out, 1, 1], A[k_out, 2, 2])
             k_out += 1
     strain = rate * t_out
     xf, pf = fibers(t)
