@@ -139,3 +139,41 @@ def test_find_pairs_rejects_a_box_too_small():
     with pytest.raises(ValueError, match="periodic box edge"):
         find_pairs(np.zeros((2, 3)), np.eye(3)[:2], 0.5, 0.1, np.zeros(3), np.array([1.0, 5, 5]),
                    np.array([True, True, True]))
+
+
+def test_film_linearization_is_the_tangent_of_the_end_of_step_force(rng):
+    """film_linearization against the end-of-step force f(v) = -c(max(h + v dt, dsur)) v - k_n (dsur - h - v dt)_+
+    of an approaching film: the linearised force equals f at the linearisation point and its slope is f's
+    (central differences), in the lubrication branch and where the film would touch; the passive form
+    is the resistance at the end gap alone (no force at v = 0); separating films keep their start values."""
+    from moldfiber.micro.contacts import film_linearization
+
+    dlub, dsur, kn, dt = 5e-6, 1e-7, 40.0, 0.05
+    m = 400
+    h = rng.uniform(dsur, dlub, m)
+    kl = rng.uniform(1e-10, 1e-9, m)
+    kn_w = kn * rng.uniform(0.2, 1.0, m)
+    vn = -rng.uniform(0.0, 1.5, m) * h / dt  # end gaps from h down to below zero
+    vn[:20] = rng.uniform(1e-6, 1e-5, 20)  # separating
+    cn0 = kl * (1.0 / h - 1.0 / dlub)
+    fs0 = np.zeros(m)
+    film = np.ones(m, bool)
+
+    def force(v):
+        h1 = h + v * dt
+        return -kl * (1.0 / np.maximum(h1, dsur) - 1.0 / dlub) * v + kn_w * np.maximum(dsur - h1, 0.0)
+
+    cn, fs = film_linearization(film, h, kl, kn_w, vn, dt, dlub, dsur, cn0, fs0)
+    app = vn < 0
+    lin = fs - cn * vn
+    assert np.allclose(lin[app], force(vn)[app], rtol=1e-10, atol=1e-22)
+    eps = 1e-7 * np.abs(vn)
+    slope = (force(vn + eps) - force(vn - eps)) / (2 * eps)
+    smooth = app & (np.abs(h + vn * dt - dsur) > 1e-3 * dsur)
+    assert np.allclose(-cn[smooth], slope[smooth], rtol=1e-5)
+    assert np.array_equal(cn[~app], cn0[~app]) and np.array_equal(fs[~app], fs0[~app])
+    cp, fp = film_linearization(film, h, kl, kn_w, vn, dt, dlub, dsur, cn0, fs0, passive=True)
+    h1 = np.maximum(h + vn * dt, dsur)
+    lub = app & (h + vn * dt >= dsur)
+    assert np.allclose(cp[lub], kl[lub] * (1.0 / h1[lub] - 1.0 / dlub)) and np.array_equal(fp, fs0)
+    assert np.all(cp[app] >= cn0[app])  # the end gap is smaller: a passive film only stiffens
