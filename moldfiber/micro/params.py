@@ -141,14 +141,16 @@ class InteractionParams:
     delta_sur : surface roughness, m (default 0.01 d when None).
     friction : fiber-fiber Coulomb coefficient, - (0.3).
     wall_friction : fiber-wall Coulomb coefficient, - (0: the seed's frictionless walls).
-    contact_stiffness : k_n, N/m; None: ``4000 (l/d) mu l rate``, so that typical
-        hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.00025 d. (It was
-        100, then 400: the aligned Table 6 network at Hencky strain 2 carries several times the
-        typical force and compressed contacts to -0.06 d at 100; a random packing at 18.2 %
-        (``generate_rve(method="grow")``, 3337 fibers, to strain 0.5) compressed them to
-        -0.024 d at 400 and not at all at 4000, in the same run time (132 against 142 steps,
-        1.7 times the PCG iterations per step): the lubrication resistance at delta_sur, not
-        the implicit spring, sets the conditioning.)
+    contact_stiffness : k_n, N/m; None: ``8000 (l/d) mu l rate``, so that typical
+        hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.00013 d. (It was
+        100, then 400, then 4000: the aligned Table 6 network at Hencky strain 2 carries several
+        times the typical force and compressed contacts to -0.06 d at 100; a random packing at
+        18.2 % (``generate_rve(method="grow")``, 3337 fibers, to strain 0.5) compressed them to
+        -0.024 d at 400 and not at all at 4000, in the same run time. With the implicit films
+        (larger steps) 4000 let a 6674-fiber random RVE reach -0.039 d by strain 1.5 (brute force
+        over all pairs at every step, ``python benchmarks/dem_overlaps.py --method grow --height
+        2.4e-3 --min-gap 0.1 --strain 1.5``) and the Table 6 run -0.054 d at half the default step;
+        8000 keeps that 6674-fiber run above -0.0003 d at 3 % more run time.)
     stick_resistance : tangential resistance while sticking, N s/m; None: 100 x the
         perpendicular drag coefficient of one fiber.
     min_sin_angle : floor of sin(theta) for near-parallel pairs, - (0.1); pairs below it get
@@ -191,7 +193,7 @@ class InteractionParams:
         rate = abs(rate) if rate else 1.0
         kn = self.contact_stiffness
         if kn is None:
-            kn = 4000.0 * (l / d) * viscosity * l * rate
+            kn = 8000.0 * (l / d) * viscosity * l * rate
         cs = self.stick_resistance
         if cs is None:
             cs = 100.0 * drag_coefficients(fiber, viscosity)[1]
