@@ -49,13 +49,13 @@ class StepControl:
         i.e. dt < tau = K / F, and in a random packing some film always sets that limit (1159
         steps for the seed Table 6 run, 580 per unit strain). Implicit: a loaded film closes to
         about h / (1 + dt / tau) and the imposed strain sets the step; on the RVE below to
-        strain 0.5, 50 steps and 9167 PCG iterations against 121 and 18813, smallest gap +0.0006 d
-        against +0.0001 d. Validated against the analytic two-fiber approach: first order in dt
+        strain 0.5 (k_n 4000 (l/d) mu l rate), 50 steps and 9167 PCG iterations against 121 and
+        18813, smallest gap +0.0006 d against +0.0001 d. Validated against the analytic two-fiber approach: first order in dt
         (tests/test_micro_contacts.py).
         Run time against error (``python benchmarks/dem_tolerance.py``, the RVE below to strain
         0.5, |A - A_ref| against a run at a quarter of the strain per step, cg_tol 1e-7 and
-        gap_fraction 0.2): implicit 31 / 50 / 100 steps at max_strain 0.02 / 0.01 / 0.005 give
-        1.2e-4 / 7.0e-5 / 3.8e-5, explicit (max_move 0.2) 112 steps 2.7e-5; the error is the
+        gap_fraction 0.2; k_n 8000 (l/d) mu l rate): implicit 50 / 100 steps at max_strain 0.01 /
+        0.005 give 8.9e-5 / 4.2e-5, explicit (max_move 0.2) 109 steps 2.9e-5; the error is the
         step's, about first order, and the scheme lets the step follow the imposed strain.
     film_tol : a re-solve is needed while a film's end gap moved by more than this fraction of
         itself since its linearisation, -.
@@ -77,8 +77,9 @@ class StepControl:
         7e-6 of the 1e-7 run (``python benchmarks/dem_tolerance.py``); 1e-6 was
         2.8 times faster than 1e-9 on a 15 % RVE.
     friction_sweeps : re-solves per step (stick/slip decision and film Newton updates); 2: on the
-        RVE below to strain 0.5, 150 solves and 9656 PCG iterations against 195 and 10703 at 3, A
-        within 6.9e-5 of the reference run against 7.0e-5.
+        RVE below to strain 0.5, 150 solves and 11157 PCG iterations against 194 and 12279 at 3, A
+        within 8.9e-5 of the reference run against 8.3e-5 (k_n 4000: 9656 against 10703, 6.9e-5
+        against 7.0e-5).
     dt_growth : a step is at most this factor longer than the last one, - (1.1: where the gap
         closure limits nearly every step, as in random RVEs, a step that asks for more than the
         limit is solved again; on the 3337-fiber RVE above, at cg_tol 1e-6 and gap_fraction 0.5,
