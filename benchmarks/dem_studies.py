@@ -104,13 +104,20 @@ def studies(base):
         "viscosity": [(f"mu {m:.0f} Pa s", var(flow__viscosity=m, flow__rate=0.5, rve__volume_fraction=0.08))
                       for m in (300.0, 600.0, 900.0, 1200.0)],
         # the default contact stiffness scales with mu x rate, which makes the model exactly
-        # invariant to both in strain units; a fixed stiffness (its value at 900 Pa s, 0.5 1/s)
-        # is what can make the viscosity matter, as in the paper
+        # invariant to both in strain units; a fixed stiffness (the default's value at 900 Pa s,
+        # 0.5 1/s) is what can make the viscosity matter, as in the paper
         "viscosity_fixed_kn": [(f"mu {m:.0f} Pa s, k_n fixed",
                                 _with(var(flow__viscosity=m, flow__rate=0.5, rve__volume_fraction=0.08),
-                                      contact_stiffness=100.0 * 25.0 * 900.0 * 2.5e-4 * 0.5))
+                                      contact_stiffness=_default_kn(base, 900.0, 0.5)))
                                for m in (300.0, 600.0, 900.0, 1200.0)],
     }
+
+
+def _default_kn(case, viscosity, rate):
+    """The default contact stiffness (N/m) of the case's fibers at this viscosity and rate."""
+    from moldfiber.micro import InteractionParams
+
+    return InteractionParams().resolved(load_case(case)["fiber"], viscosity, rate).contact_stiffness
 
 
 def _free_fibers(case, res):
