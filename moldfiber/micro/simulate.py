@@ -359,6 +359,8 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 vn_lin = np.einsum("qi,qi->q", v0 + _contact_velocity(y, ci, cj, ri, rj), nn)
             t2 = clock()
             stats["t_contacts"] += t2 - t1
+            slip_all = np.zeros(len(ci), bool)
+            f_slip = np.zeros((len(ci), 3))
             for sweep in range(control.friction_sweeps + 1):
                 if len(ci) == 0 and not fext.any():
                     y[:] = 0.0
@@ -366,18 +368,16 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                 if vn_lin is not None:
                     cn, fs = film_linearization(film, h, kl, kn_w, vn_lin, dt, ip.delta_lub, ip.delta_sur,
                                                 cn_expl, fs_expl, passive=sweep == control.friction_sweeps)
-                fe = fs[:, None] * nn
-                if sweep:
-                    fe[slip_all] -= f_slip[slip_all]
+                fe = fs[:, None] * nn - f_slip
                 b = fext.copy()
                 contact_rhs(N, ci, cj, ri, rj, nn, cn, ct, v0, fe, b)
                 y, its, res = pcg(b, p, zeta, ci, cj, ri, rj, nn, cn, ct, y, control.cg_tol, control.cg_maxiter)
                 stats["cg_iterations"] += its
                 stats["solves"] += 1
+                vrel = v0 + _contact_velocity(y, ci, cj, ri, rj)
+                vn = np.einsum("qi,qi->q", vrel, nn)  # also the step control's, below
                 if sweep == control.friction_sweeps:
                     break
-                vrel = v0 + _contact_velocity(y, ci, cj, ri, rj)
-                vn = np.einsum("qi,qi->q", vrel, nn)
                 moved = False
                 if vn_lin is not None:
                     # Newton on the films: re-linearise where the end gap moved by more than film_tol
@@ -387,9 +387,6 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
                     moved = bool(off_lin.any())
                     stats["film_updates"] += int(off_lin.sum())
                     vn_lin = vn
-                if sweep == 0:
-                    slip_all = np.zeros(len(ci), bool)
-                    f_slip = np.zeros((len(ci), 3))
                 slip = np.zeros(len(ci), bool)
                 if np.any((ct > 0) & ~joint):
                     vt = vrel - vn[:, None] * nn
@@ -410,7 +407,6 @@ def simulate(x, p, *, fiber: FiberSpec, flow, viscosity: float, t_end: float,
             # step size from the gap closure and the disturbance motion
             dt_lim, limit = np.inf, None
             if len(ci):
-                vn = np.einsum("qi,qi->q", v0 + _contact_velocity(y, ci, cj, ri, rj), nn)
                 appr = vn < 0
                 if appr.any():
                     lim = control.gap_fraction * np.maximum(h[appr], ip.delta_sur) / -vn[appr]
