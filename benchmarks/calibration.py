@@ -16,7 +16,7 @@ Prints
 3. the time per model evaluation (one parameter set integrated over the 146
    strains of the data, output at its 1003 times) in a population batch, in
    single calls, and the batched field integrator's rate
-   (``moldfiber.orientation.integrate``) on the same problem.
+   (``moldfiber.solvers.ode``) on the same problem.
 Timings are the best of ``--repeats`` (the machine may be shared).
 """
 
@@ -30,10 +30,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from moldfiber.calibrate import MEYER2020_XI, Objective, fit_model, load_meyer2020
-from moldfiber.calibrate.curves import SHEAR_YX
-from moldfiber.orientation import integrate
-from moldfiber.sweep import Runner
+from moldfiber.solvers.calibrate import MEYER2020_XI, Objective, fit_model, load_meyer2020
+from moldfiber.solvers.calibrate.curves import SHEAR_YX
+from moldfiber.solvers.ode import integrate
+from moldfiber.pipeline.sweep import Runner
 
 FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}
 FIXED = {"xi": MEYER2020_XI}

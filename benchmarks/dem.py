@@ -23,7 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec, InteractionParams, PlanarElongation, StepControl, generate_rve, simulate
+from moldfiber.solvers.dem import (
+    FiberSpec,
+    InteractionParams,
+    PlanarElongation,
+    StepControl,
+    generate_rve,
+    simulate,
+)
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 RATE, MU, CLEAR = 0.05, 900.0, 2e-4

@@ -8,7 +8,7 @@ and A(t) in planar elongation depends on the whole direction distribution: a fib
 ``(p_x, p_y, p_z)`` turns as ``(p_x e^{xi e t}, p_y e^{-xi e t}, p_z)``, so A11 at strain 2 is
 set by how much of the in-plane weight sits near x rather than near z.
 The script compares each RVE with its own fibers without interactions (exact Jeffery orbits,
-:func:`moldfiber.micro.jeffery.elongation_orbit`, from the t = 0 directions):
+:func:`moldfiber.solvers.dem.jeffery.elongation_orbit`, from the t = 0 directions):
 
 * the whole RVE: its t = 0 directions read from ``benchmarks/results/dem_table6/fibers_0000.vtu``
   and its DEM A(t) from ``orientation.csv`` there (the lead's run, not rerun here);
@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec, PlanarElongation, simulate
-from moldfiber.micro.jeffery import elongation_orbit
-from moldfiber.micro.rve import generate_rve, sample_orientations
+from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
+from moldfiber.solvers.dem.jeffery import elongation_orbit
+from moldfiber.solvers.dem.rve import generate_rve, sample_orientations
 
 ROOT = Path(__file__).resolve().parents[1]
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)

@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec, InteractionParams, PlanarElongation, simulate
-from moldfiber.micro.geometry import closest_params_numpy
-from moldfiber.micro.neighbours import find_pairs
-from moldfiber.micro.rve import generate_rve
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, PlanarElongation, simulate
+from moldfiber.solvers.dem.geometry import closest_params_numpy
+from moldfiber.solvers.dem.neighbours import find_pairs
+from moldfiber.solvers.dem.rve import generate_rve
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 

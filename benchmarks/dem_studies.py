@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.micro import run_virtual_test
-from moldfiber.micro.jeffery import elongation_orbit
-from moldfiber.micro.runner import load_case
+from moldfiber.pipeline.dem import run_virtual_test
+from moldfiber.solvers.dem.jeffery import elongation_orbit
+from moldfiber.pipeline.dem import load_case
 
 BASE = Path(__file__).resolve().parents[1] / "cases" / "dem" / "study_base.toml"
 
@@ -115,7 +115,7 @@ def studies(base):
 
 def _default_kn(case, viscosity, rate):
     """The default contact stiffness (N/m) of the case's fibers at this viscosity and rate."""
-    from moldfiber.micro import InteractionParams
+    from moldfiber.solvers.dem import InteractionParams
 
     return InteractionParams().resolved(load_case(case)["fiber"], viscosity, rate).contact_stiffness
 

@@ -31,7 +31,7 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dem_table6"))
     ap.add_argument("--case", default=str(ROOT / "cases" / "dem" / "elongation_table6.toml"))
     args = ap.parse_args(argv)
-    from moldfiber.micro import run_virtual_test
+    from moldfiber.pipeline.dem import run_virtual_test
 
     cfg = tomllib.loads(Path(args.case).read_text())
     cfg["flow"]["strain"] = args.strain
@@ -42,8 +42,8 @@ def main(argv=None):
     res = run_virtual_test(cfg, args.out)
     wall = time.perf_counter() - t0
     st = res.stats
-    from moldfiber.micro.jeffery import elongation_orbit
-    from moldfiber.micro.runner import load_case
+    from moldfiber.solvers.dem.jeffery import elongation_orbit
+    from moldfiber.pipeline.dem import load_case
 
     p0 = np.asarray(res.snapshots[0][2])
     q = elongation_orbit(p0, cfg["flow"]["rate"], load_case(cfg)["fiber"].xi, res.t)

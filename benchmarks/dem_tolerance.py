@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
+from moldfiber.solvers.dem import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.materials import load_material
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.io.materials import load_material
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
 
 PLATE = Path(__file__).resolve().parents[1] / "meshes" / "plate.py"
 

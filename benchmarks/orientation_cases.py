@@ -22,7 +22,7 @@ import time
 import warnings
 from pathlib import Path
 
-from moldfiber.case import load_case, run_case
+from moldfiber.pipeline.case import load_case, run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # orientation_rate's helpers
@@ -33,8 +33,8 @@ def rate_cost_us():
     import numba
     import numpy as np
 
-    from moldfiber.orientation import resolve
-    from moldfiber.orientation._kernels import rate_field
+    from moldfiber.physics.kinetics import resolve
+    from moldfiber.physics.kernels import rate_field
     from orientation_rate import best_time, random_field
 
     kin = resolve("flow_dependent", material="pbt_gf30")

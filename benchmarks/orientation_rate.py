@@ -21,8 +21,9 @@ import warnings
 import numba
 import numpy as np
 
-from moldfiber.orientation import INTEGRATORS, integrate, resolve
-from moldfiber.orientation._kernels import rate_field
+from moldfiber.solvers.ode import INTEGRATORS, integrate
+from moldfiber.physics.kinetics import resolve
+from moldfiber.physics.kernels import rate_field
 
 PARD_RSC = {"model": "pard_rsc", "CI": 0.012, "omega": 0.65, "kappa": 0.28}
 FLOW_DEP = {"model": "flow_dependent", "material": "pbt_gf30"}

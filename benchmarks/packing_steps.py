@@ -17,8 +17,8 @@ import time
 import warnings
 from pathlib import Path
 
-import moldfiber.transport.run as run_mod
-from moldfiber.case import load_case, run_case
+import moldfiber.solvers.transport.run as run_mod
+from moldfiber.pipeline.case import load_case, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,11 +4,11 @@ Run: ``python benchmarks/run_time_vs_error.py [--quick] [--repeats 1] [--out ben
 (full: about 6-9 min on 2 cores, most of it the tight-tolerance references;
 ``--quick``: 5 settings with 6 layers, under a minute).
 
-Case: :func:`moldfiber.transport.disk.run_disk_transport`, the center-gated
+Case: :func:`moldfiber.solvers.transport.disk.run_disk_transport`, the center-gated
 disk sector with the analytic Hele-Shaw kinematics and the flow-dependent
 model (PBT-GF30); error = eigenvalue RMSD of A at the probe radii 5, 10, 20,
 30, 40 b and at the run's own layers against the exact layer-wise reference
-:func:`~moldfiber.transport.disk.disk_reference` (same closure).
+:func:`~moldfiber.solvers.transport.disk.disk_reference` (same closure).
 
 Settings: a default (n_r=80, 10 layers, 1 step per ring, tol=1e-4, implicit
 coupling, IBOF), one factor at a time around it (n_r 20/40/160; 6/20
@@ -37,7 +37,7 @@ from unittest import mock
 import numba
 import numpy as np
 
-from moldfiber.transport import disk
+from moldfiber.solvers.transport import disk
 
 DEFAULT = {"n_r": 80, "n_layers": 10, "steps_per_ring": 1, "tol": 1e-4, "coupling": "implicit",
            "closure": "ibof"}

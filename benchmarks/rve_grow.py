@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from moldfiber.micro import FiberSpec
-from moldfiber.micro.chunks import chunk_pairs
-from moldfiber.micro.geometry import smallest_axis_distance
-from moldfiber.micro.rve import generate_rve
+from moldfiber.solvers.dem import FiberSpec
+from moldfiber.solvers.dem.chunks import chunk_pairs
+from moldfiber.solvers.dem.geometry import smallest_axis_distance
+from moldfiber.solvers.dem.rve import generate_rve
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A = np.diag([0.45, 0.1, 0.45])

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.filling.stokes.cavity import load_volume_mesh
-from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.filling.stokes.orientation import make_orientation
-from moldfiber.materials import load_material
-from moldfiber.rheology import make_viscosity
+from moldfiber.io.volume_mesh import load_volume_mesh
+from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.transport.volume import make_orientation
+from moldfiber.io.materials import load_material
+from moldfiber.physics.rheology import make_viscosity
 
 ROOT = Path(__file__).resolve().parents[1]
 Q = 2.05e-5  # m^3/s

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
 
 MESH = Path(__file__).resolve().parents[1] / "meshes" / "strip.py"
 L, W, H, Q, SIZE = 0.1, 0.01, 2.0e-3, 1.0e-6, 1.0e-3

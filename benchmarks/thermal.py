@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from moldfiber.case import load_case, run_case
+from moldfiber.pipeline.case import load_case, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {"isothermal": ROOT / "cases" / "plate.toml", "thermal": ROOT / "cases" / "plate_thermal.toml"}

@@ -40,6 +40,6 @@ def build(*, size=1.5e-3, R=0.05, r0=0.002, size_gate=None, grading=None):
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=1.5e-3, default_out="disk.msh", doc=__doc__)

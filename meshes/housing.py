@@ -67,6 +67,6 @@ def build(*, size=1.5e-3, gate_width=0.01):
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=1.5e-3, default_out="housing.msh", doc=__doc__)

@@ -42,6 +42,6 @@ def build(*, size=2.5e-3, gate_width=0.01, tab_length=0.003):
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=2.5e-3, default_out="housing3d.msh", doc=__doc__, dim=3)

@@ -41,6 +41,6 @@ def build(*, size=1.0e-3, Lx=0.08, Ly=0.08, gate_width=0.01, tab_length=0.005):
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=1.0e-3, default_out="plate.msh", doc=__doc__)

@@ -46,6 +46,6 @@ def build(*, size=2.0e-3, Lx=0.08, Ly=0.08, h=2.0e-3, sprue_x=5.0e-3, sprue_radi
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=2.0e-3, default_out="plate3d.msh", doc=__doc__, dim=3)

@@ -42,6 +42,6 @@ def build(*, size=1.0e-3, L=0.1, W=0.01, structured=True, arrangement="Alternate
 
 
 if __name__ == "__main__":
-    from moldfiber.mesh import script_main
+    from moldfiber.io.mesh import script_main
 
     script_main(build, default_size=1.0e-3, default_out="strip.msh", doc=__doc__)

@@ -8,7 +8,7 @@ import sys
 
 
 def _demo(args) -> int:
-    from .demo import run_demo
+    from moldfiber.pipeline.demo import run_demo
 
     paths = run_demo(args.out)
     for p in paths:
@@ -17,7 +17,7 @@ def _demo(args) -> int:
 
 
 def _dem(args) -> int:
-    from .micro import run_virtual_test
+    from moldfiber.pipeline.dem import run_virtual_test
 
     r = run_virtual_test(args.case, args.out)
     st = r.stats
@@ -28,7 +28,7 @@ def _dem(args) -> int:
 
 
 def _workflow(args) -> int:
-    from .workflow import run_workflow
+    from moldfiber.pipeline.workflow import run_workflow
 
     s = run_workflow(args.file, args.out, progress=not args.no_progress)
     st = s["stages"]
@@ -45,7 +45,7 @@ def _workflow(args) -> int:
 
 
 def _run(args) -> int:
-    from .case import run_case
+    from moldfiber.pipeline.case import run_case
 
     s = run_case(args.case, args.out, progress=not args.no_progress)
     print(_digest(s, args.out))
@@ -55,7 +55,7 @@ def _run(args) -> int:
 def _digest(s, out) -> str:
     """A few lines of results for the console; everything else is in summary.json."""
     if s.get("solver", "hele_shaw") != "hele_shaw":
-        from .stokes_case import digest
+        from moldfiber.pipeline.stokes import digest
 
         return digest(s, out)
     fill = "short shot" if s["short_shot"] else f"filled in {s['fill_time_s']:.4g} s"
@@ -94,8 +94,8 @@ def _compare(args) -> int:
     import json
     from pathlib import Path
 
-    from .compare import compare_results, model_comparison, points_in_range
-    from .io.reference import read_orientation_profile, read_reference
+    from moldfiber.pipeline.compare import compare_results, model_comparison, points_in_range
+    from moldfiber.io.reference import read_orientation_profile, read_reference
 
     if args.models:
         if args.out is None:
@@ -166,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_workflow)
 
-    from .calibrate.command import add_calibrate_parser
+    from moldfiber.pipeline.calibrate_cli import add_calibrate_parser
 
     add_calibrate_parser(sub)
     return parser

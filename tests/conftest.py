@@ -112,7 +112,7 @@ def rigid_rotation(w=1.0):
 def one_numba_thread():
     """Pin numba to one thread for a module: parallel kernels launched on tiny inputs slow down
     many-fold when the two shared cores are busy (measured 30-100x on this machine)."""
-    from moldfiber._numba import set_threads
+    from moldfiber.jit import set_threads
 
     old = set_threads(1)
     yield

@@ -23,7 +23,7 @@ COLUMNS = ("a11", "a22", "a33", "a12", "a13", "a23")
 
 def run(out_dir):
     """Run the plate at the regression setting; returns (summary, {probe: profile dict})."""
-    from moldfiber.case import load_case, run_case
+    from moldfiber.pipeline.case import load_case, run_case
     from moldfiber.io.orientation_output import read_profile
 
     case = load_case(ROOT / "cases" / "plate.toml")

@@ -11,13 +11,16 @@ import numpy as np
 import pytest
 from conftest import TYPICAL
 
-from moldfiber.calibrate import (Objective, fit_flow_dependent, fit_model, make_curve, read_curve_csv,
-                                 write_outputs)
-from moldfiber.calibrate._kernel import dopri_dense
-from moldfiber.case import OrientationConfig
-from moldfiber.materials import load_material, read_toml
-from moldfiber.orientation import MODELS, integrate, integrate_history, resolve
-from moldfiber.orientation.flow_dependent import branches_from_material
+from moldfiber.solvers.calibrate import Objective, fit_model, make_curve, read_curve_csv
+from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
+from moldfiber.post.calibration_plots import write_outputs
+from moldfiber.solvers.calibrate.kernel import dopri_dense
+from moldfiber.pipeline.case import OrientationConfig
+from moldfiber.io.materials import load_material, read_toml
+from moldfiber.physics.models import MODELS
+from moldfiber.solvers.ode import integrate, integrate_history
+from moldfiber.physics.kinetics import resolve
+from moldfiber.physics.flow_dependent import branches_from_material
 
 SHEAR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # L[0, 1] = G = 1/s
 ELONG = np.diag([1.0, -1.0, 0.0])  # planar elongation, e = 1/s
@@ -187,7 +190,7 @@ def test_synthetic_chain_case_recovers_table7(tmp_path):
 
 
 def test_calibration_file_errors(tmp_path):
-    from moldfiber.calibrate import run_config
+    from moldfiber.pipeline.calibrate import run_config
 
     f = tmp_path / "c.toml"
     f.write_text('[data]\ndfs_meyer2020 = 10\n[fit]\nmodel = "rsc"\nbounds = {CI = [1e-4, 0.1]}\nbogus = 1\n')

@@ -18,7 +18,13 @@ same order (a factor of 3) and, converted, within 5 %.
 import numpy as np
 import pytest
 
-from moldfiber.calibrate import MEYER2020_XI, dfs_data_dir, fit_model, load_meyer2020, zhang_aspect_ratio
+from moldfiber.solvers.calibrate import (
+    MEYER2020_XI,
+    dfs_data_dir,
+    fit_model,
+    load_meyer2020,
+    zhang_aspect_ratio,
+)
 
 PUBLISHED = {1: {"CI": 0.001714, "kappa": 0.950548}, 10: {"CI": 0.004632, "kappa": 0.817659}}
 FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}

@@ -8,7 +8,7 @@ import meshio
 import numpy as np
 import pytest
 
-from moldfiber.case import load_case, run_case
+from moldfiber.pipeline.case import load_case, run_case
 from moldfiber.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,7 +132,7 @@ def test_shipped_cases_run_coarse(name, tmp_path):
     s = run_case(case, tmp_path, progress=False)
     assert s["filled_fraction"] == pytest.approx(1.0) and not s["short_shot"]
     assert s["max_mass_error"] < 1e-10
-    from moldfiber.mesh import load_mesh
+    from moldfiber.io.mesh import load_mesh
 
     vol = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness).nodal_volumes().sum()
     q = case.process.flow_rate

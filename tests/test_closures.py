@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from conftest import random_orientation, random_rotation, random_unit_vectors
 
-from moldfiber.orientation import CLOSURES, fourth_order
-from moldfiber.orientation.closures import contract_point
-from moldfiber.tensors import eigh_sym
+from moldfiber.physics.closures import CLOSURES, fourth_order
+from moldfiber.physics.closures import contract_point
+from moldfiber.physics.tensors import eigh_sym
 
 I = np.eye(3)
 ISO4 = (np.einsum("ij,kl->ijkl", I, I) + np.einsum("ik,jl->ijkl", I, I)

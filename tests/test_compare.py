@@ -13,10 +13,20 @@ import pytest
 
 from conftest import random_orientation, random_rotation, random_velocity_gradient
 from moldfiber import cli
-from moldfiber.compare import (TABLE8_COLUMNS, compare_results, comparison_models, eigenvalue_rmsd,
-                               model_comparison, pard_rsc_params)
-from moldfiber.io.reference import (TRACE_TOL, read_orientation_profile, read_reference,
-                                    write_orientation_profile)
+from moldfiber.pipeline.compare import (
+    TABLE8_COLUMNS,
+    compare_results,
+    comparison_models,
+    eigenvalue_rmsd,
+    model_comparison,
+    pard_rsc_params,
+)
+from moldfiber.io.reference import (
+    TRACE_TOL,
+    read_orientation_profile,
+    read_reference,
+    write_orientation_profile,
+)
 
 CASE = "cases/plate.toml"
 POSITIONS = ("pos1", "pos2", "pos3")
@@ -260,7 +270,7 @@ def test_compare_results_and_missing_profile(tmp_path, rng):
 
 
 def test_comparison_parameter_sets_resolve_and_match_the_material():
-    from moldfiber.orientation import resolve
+    from moldfiber.physics.kinetics import resolve
 
     models = comparison_models("pbt_gf30")
     assert list(models) == list(TABLE8_COLUMNS)
@@ -279,8 +289,8 @@ def test_comparison_parameter_sets_resolve_and_match_the_material():
 def test_pard_rsc_mapping_is_exact(rng, label, branch):
     """The mapped registry model has the rate of pARD-RSC with the material's D1-D3 (flow-dependent, both branches
     equal: the Mz blend is then exactly that branch)."""
-    from moldfiber.materials import load_material
-    from moldfiber.orientation import rate
+    from moldfiber.io.materials import load_material
+    from moldfiber.physics.kinetics import rate
 
     ori = load_material("pbt_gf30")["orientation"]
     model, params = pard_rsc_params(ori[branch], xi=ori["xi"])
@@ -351,7 +361,7 @@ def test_cli_compare(tmp_path, rng, capsys):
 
 
 def test_cli_compare_models(tmp_path, rng, capsys, monkeypatch):
-    monkeypatch.setattr("moldfiber.case.run_case", FakeRunner(rng))
+    monkeypatch.setattr("moldfiber.pipeline.case.run_case", FakeRunner(rng))
     ref = make_reference(tmp_path / "ref")
     assert cli.main(["compare", "--models", CASE, str(ref), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     out = capsys.readouterr().out

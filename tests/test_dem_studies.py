@@ -14,8 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from moldfiber.micro.neighbours import find_pairs
-from moldfiber.micro.runner import load_case
+from moldfiber.solvers.dem.neighbours import find_pairs
+from moldfiber.pipeline.dem import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
 

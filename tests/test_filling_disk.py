@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.filling.gapwise import layer_kinematics
-from moldfiber.filling.hele_shaw import stress_integrals
-from moldfiber.mesh import load_mesh
-from moldfiber.orientation import manas_zloczower
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.solvers.hele_shaw.gapwise import layer_kinematics
+from moldfiber.solvers.hele_shaw.fluidity import stress_integrals
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.physics.rheology import make_viscosity
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 R, R0, B, Q, MU = 0.05, 0.002, 1.0e-3, 1.0e-5, 500.0  # m, m, m (half gap), m^3/s, Pa s

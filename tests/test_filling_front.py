@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.filling import front as fr
-from moldfiber.filling.hele_shaw import element_matrices
-from moldfiber.mesh import load_mesh
+from moldfiber.solvers.hele_shaw import front as fr
+from moldfiber.solvers.hele_shaw.fluidity import element_matrices
+from moldfiber.io.mesh import load_mesh
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 

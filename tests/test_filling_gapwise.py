@@ -5,10 +5,15 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from moldfiber.filling.gapwise import (gap_averaged_shear_rate, layer_kinematics, layer_kinematics_numpy,
-                                       layer_positions, shape_function)
-from moldfiber.filling.hele_shaw import fluidity, fluidity_exponent, stress_integrals
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw.gapwise import (
+    gap_averaged_shear_rate,
+    layer_kinematics,
+    layer_kinematics_numpy,
+    layer_positions,
+    shape_function,
+)
+from moldfiber.solvers.hele_shaw.fluidity import fluidity, fluidity_exponent, stress_integrals
+from moldfiber.physics.rheology import make_viscosity
 
 CROSS = dict(law="cross_wlf", n=0.3, tau_star=1.5e5, D1=2.6e11, D2=323.15, A1=25.0, A2=51.6)
 LAWS = [dict(law="newtonian", mu=500.0), dict(law="power_law", m=2.0e4, n=0.4), CROSS]

@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 L, W, H, MU = 0.1, 0.01, 2.0e-3, 500.0
@@ -109,7 +109,7 @@ def test_bad_process_arguments(strip):
 def test_amg_and_direct_solves_fill_alike():
     """The AMG-CG pressure solves (``auto`` above 40k unknowns, rtol 1e-6) against SuperLU on the
     plate with a shear-thinning melt: same steps, fill times and gate pressures to 1e-5."""
-    from moldfiber.materials import load_material
+    from moldfiber.io.materials import load_material
 
     plate = load_mesh(MESHES / "plate.py", params={"size": 2e-3})
     visc = make_viscosity(load_material("pbt_gf30")["viscosity"], temperature=533.15)

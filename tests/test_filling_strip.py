@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 L, W, H, Q = 0.1, 0.01, 2.0e-3, 1.0e-6  # m, m, m, m^3/s

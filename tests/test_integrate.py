@@ -11,7 +11,7 @@ import pytest
 from conftest import planar_elongation, random_orientation, random_unit_vectors, simple_shear
 from scipy.integrate import solve_ivp
 
-from moldfiber.orientation import INTEGRATORS, integrate
+from moldfiber.solvers.ode import INTEGRATORS, integrate
 
 I3 = np.eye(3) / 3.0
 TIGHT = {"rtol": 1e-10, "atol": 1e-12}
@@ -189,7 +189,7 @@ def test_zero_time_and_info(rng):
 
 
 def test_history_equals_segmented_integration(rng):
-    from moldfiber.orientation import integrate_history
+    from moldfiber.solvers.ode import integrate_history
 
     A0 = random_orientation(rng, 3)
     times = [0.0, 1.0, 2.5, 6.0]

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.mesh import load_mesh
+from moldfiber.io.mesh import load_mesh
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes"
 
@@ -114,8 +114,8 @@ Mesh.MeshSizeMax = 0.004;
 
 
 def test_geo_file_with_a_pin_gate_loads_and_fills(tmp_path):
-    from moldfiber.filling import FillSettings, fill
-    from moldfiber.rheology import make_viscosity
+    from moldfiber.solvers.hele_shaw import FillSettings, fill
+    from moldfiber.physics.rheology import make_viscosity
 
     path = tmp_path / "pin.geo"
     path.write_text(GEO)

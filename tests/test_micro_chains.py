@@ -1,4 +1,4 @@
-"""Flexible fibers as segment chains (moldfiber.micro.chains) against closed-form results.
+"""Flexible fibers as segment chains (moldfiber.solvers.dem.chains) against closed-form results.
 
 * A two-segment chain bent by a small angle theta relaxes in still fluid as
   ``theta(t) = theta_0 exp(-2 k_b t / zeta_rot,s)``: by symmetry the segment centres
@@ -12,10 +12,10 @@
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
-from moldfiber.micro.chains import bend_angles, chain_segments, segment_spec
-from moldfiber.micro.hydro import drag_coefficients
-from moldfiber.micro.jeffery import jeffery_period
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
+from moldfiber.solvers.dem.chains import bend_angles, chain_segments, segment_spec
+from moldfiber.solvers.dem.hydro import drag_coefficients
+from moldfiber.solvers.dem.jeffery import jeffery_period
 
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 

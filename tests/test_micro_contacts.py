@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
-from moldfiber.micro.hydro import drag_coefficients
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
+from moldfiber.solvers.dem.hydro import drag_coefficients
 
 # parallel kernels on small inputs slow down many-fold on the shared cores (conftest)
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
@@ -116,7 +116,7 @@ def test_nearly_parallel_fibers_crossing_in_the_middle_stop_at_the_spring_gap():
     overlaps: -0.3 d by strain 0.7). Static balance of the weighted middle contact:
     ``k_n (delta_sur - h) = F``, so the closest gap settles at ``delta_sur - F / k_n``; checked
     by brute-force sampling of the two segments."""
-    from moldfiber.micro.geometry import segment_distance_brute
+    from moldfiber.solvers.dem.geometry import segment_distance_brute
 
     kn = 1.0
     ip = InteractionParams(friction=0.0, contact_stiffness=kn)
@@ -212,7 +212,7 @@ def test_a_fast_pair_beyond_the_lubrication_cut_off_cannot_jump_through_in_one_s
 def test_a_fast_fiber_beyond_the_cut_off_from_a_wall_cannot_jump_through_it():
     """The same for a fiber end and a wall: a fiber tilted 0.1 rad out of the z = 0 wall's plane, its
     lower end 2 d above the wall, pushed at -F in z by a force that closes 20 d in one step."""
-    from moldfiber.micro import PlanarElongation
+    from moldfiber.solvers.dem import PlanarElongation
 
     ip = InteractionParams(friction=0.0, contact_stiffness=16.0)  # the default at 1 1/s; the flow is nearly still
     r = ip.resolved(FIBER, MU, 1.0)

@@ -10,9 +10,9 @@ from the end contacts, did not see it). The fast twin is
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec, PlanarElongation, simulate
-from moldfiber.micro.geometry import smallest_axis_distance
-from moldfiber.micro.rve import generate_rve
+from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
+from moldfiber.solvers.dem.geometry import smallest_axis_distance
+from moldfiber.solvers.dem.rve import generate_rve
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 

@@ -1,10 +1,18 @@
-"""Bad input to moldfiber.micro raises ValueError naming the parameter."""
+"""Bad input to moldfiber.solvers.dem raises ValueError naming the parameter."""
 
 import numpy as np
 import pytest
 
-from moldfiber.micro import (FiberSpec, InteractionParams, PlanarElongation, SimpleShear, StepControl, Unbounded,
-                             generate_rve, simulate)
+from moldfiber.solvers.dem import (
+    FiberSpec,
+    InteractionParams,
+    PlanarElongation,
+    SimpleShear,
+    StepControl,
+    Unbounded,
+    generate_rve,
+    simulate,
+)
 
 
 @pytest.mark.parametrize("kwargs, match", [

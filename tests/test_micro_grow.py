@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec
-from moldfiber.micro.chunks import chunk_pairs
-from moldfiber.micro.correlated import correlated_orientations
-from moldfiber.micro.grow import turn_jammed
-from moldfiber.micro.grow_energy import grow_objective
-from moldfiber.micro.neighbours import find_pairs
-from moldfiber.micro.rve import generate_rve
+from moldfiber.solvers.dem import FiberSpec
+from moldfiber.solvers.dem.chunks import chunk_pairs
+from moldfiber.solvers.dem.correlated import correlated_orientations
+from moldfiber.solvers.dem.grow import turn_jammed
+from moldfiber.solvers.dem.grow_energy import grow_objective
+from moldfiber.solvers.dem.neighbours import find_pairs
+from moldfiber.solvers.dem.rve import generate_rve
 
 from gradient_check import assert_gradient
 from test_micro_rve import _check_packing

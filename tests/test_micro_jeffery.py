@@ -1,15 +1,23 @@
-"""Isolated fibers of the DEM against closed-form Jeffery solutions (moldfiber.micro).
+"""Isolated fibers of the DEM against closed-form Jeffery solutions (moldfiber.solvers.dem).
 
 The simulation advances the background motion with ``expm((W + xi D) dt)``;
-the references are Jeffery's angle formulas (moldfiber.micro.jeffery), a
+the references are Jeffery's angle formulas (moldfiber.solvers.dem.jeffery), a
 different route to the same solution, and the period formula.
 """
 
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec, InteractionParams, PlanarElongation, SimpleShear, StepControl, Unbounded, simulate
-from moldfiber.micro.jeffery import elongation_orbit, isotropic_average, jeffery_period, shear_orbit
+from moldfiber.solvers.dem import (
+    FiberSpec,
+    InteractionParams,
+    PlanarElongation,
+    SimpleShear,
+    StepControl,
+    Unbounded,
+    simulate,
+)
+from moldfiber.solvers.dem.jeffery import elongation_orbit, isotropic_average, jeffery_period, shear_orbit
 
 OFF = InteractionParams(enabled=False)
 

@@ -1,12 +1,12 @@
-"""Numba kernels of moldfiber.micro against numpy twins and brute force (seeded random input)."""
+"""Numba kernels of moldfiber.solvers.dem against numpy twins and brute force (seeded random input)."""
 
 import numpy as np
 import pytest
 
-from moldfiber.micro.contacts import regime, regime_numpy
-from moldfiber.micro.geometry import closest_params, closest_params_numpy, segment_distance_brute
-from moldfiber.micro.neighbours import find_pairs
-from moldfiber.micro.solver import apply_operator, contact_rhs, pcg
+from moldfiber.solvers.dem.contacts import regime, regime_numpy
+from moldfiber.solvers.dem.geometry import closest_params, closest_params_numpy, segment_distance_brute
+from moldfiber.solvers.dem.neighbours import find_pairs
+from moldfiber.solvers.dem.solver import apply_operator, contact_rhs, pcg
 
 
 def _units(rng, n):
@@ -93,7 +93,7 @@ def test_contact_rhs_is_the_transpose_map(rng):
     out = np.zeros((n, 6))
     contact_rhs(n, ci, cj, ri, rj, nn, np.zeros(m), np.zeros(m), np.zeros((m, 3)), fe, out)
     y = rng.normal(size=(n, 6))
-    from moldfiber.micro.simulate import _contact_velocity
+    from moldfiber.solvers.dem.simulate import _contact_velocity
     v = _contact_velocity(y, ci, cj, ri, rj)
     assert np.isclose(np.sum(out * y), np.sum(fe * v), rtol=1e-12)
 
@@ -146,7 +146,7 @@ def test_film_linearization_is_the_tangent_of_the_end_of_step_force(rng):
     of an approaching film: the linearised force equals f at the linearisation point and its slope is f's
     (central differences), in the lubrication branch and where the film would touch; the passive form
     is the resistance at the end gap alone (no force at v = 0); separating films keep their start values."""
-    from moldfiber.micro.contacts import film_linearization
+    from moldfiber.solvers.dem.contacts import film_linearization
 
     dlub, dsur, kn, dt = 5e-6, 1e-7, 40.0, 0.05
     m = 400

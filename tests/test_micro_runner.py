@@ -6,8 +6,8 @@ import meshio
 import numpy as np
 import pytest
 
-from moldfiber.micro import load_case, run_virtual_test
-from moldfiber.micro.output import read_orientation_csv
+from moldfiber.pipeline.dem import load_case, run_virtual_test
+from moldfiber.post.dem_plots import read_orientation_csv
 
 # parallel kernels on small inputs slow down many-fold on the shared cores (conftest)
 pytestmark = pytest.mark.usefixtures("one_numba_thread")

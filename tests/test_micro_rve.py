@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from moldfiber.micro import FiberSpec, InteractionParams, SimpleShear, StepControl, simulate
-from moldfiber.micro.geometry import closest_params_numpy, smallest_axis_distance
-from moldfiber.micro.rve import generate_rve, sample_orientations
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, SimpleShear, StepControl, simulate
+from moldfiber.solvers.dem.geometry import closest_params_numpy, smallest_axis_distance
+from moldfiber.solvers.dem.rve import generate_rve, sample_orientations
 
 from gradient_check import assert_gradient
 
@@ -99,8 +99,8 @@ def test_rve_between_walls_reaches_15_percent_planar():
 def test_sam_objective_gradient_matches_finite_differences(rng):
     """The migration objective's analytic gradient (centres and directions, walls, orientation
     penalty) against central differences on a small overlapping configuration."""
-    from moldfiber.micro.neighbours import find_pairs
-    from moldfiber.micro.sam import sam_objective
+    from moldfiber.solvers.dem.neighbours import find_pairs
+    from moldfiber.solvers.dem.sam import sam_objective
 
     n, hl, a, sep = 12, 1.0, 0.05, 0.11
     size, lo = np.array([2.2, 0.8, 0.6]), np.array([-1.1, -0.4, -0.3])

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from moldfiber.case import load_case
-from moldfiber.compare import TABLE8_COLUMNS, model_comparison
+from moldfiber.pipeline.case import load_case
+from moldfiber.pipeline.compare import TABLE8_COLUMNS, model_comparison
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -23,7 +23,7 @@ def test_model_comparison_runs_the_five_models_of_table8(tmp_path):
     case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={"size": 4e-3}),
                                output=dataclasses.replace(case.output, frames=0, orientation_frames=0))
     first = tmp_path / "first"
-    from moldfiber.case import run_case
+    from moldfiber.pipeline.case import run_case
 
     run_case(case, first, progress=False)            # the flow-dependent model: the case's own
     ref = tmp_path / "ref"

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from conftest import simple_shear
 
-from moldfiber.orientation import integrate, manas_zloczower, rate
+from moldfiber.solvers.ode import integrate
+from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.physics.kinetics import rate
 
 A_ISO = np.eye(3) / 3.0
 L_SHEAR = simple_shear(1.0)

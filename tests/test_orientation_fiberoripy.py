@@ -26,7 +26,9 @@ from scipy.integrate import solve_ivp
 fo = pytest.importorskip("fiberoripy.orientation")
 from fiberoripy.closures import compute_closure  # noqa: E402
 
-from moldfiber.orientation import CLOSURES, fourth_order, integrate, rate  # noqa: E402
+from moldfiber.physics.closures import CLOSURES, fourth_order
+from moldfiber.solvers.ode import integrate
+from moldfiber.physics.kinetics import rate  # noqa: E402
 
 N = 12          # random points per (model, closure)
 TOL = 1e-10     # absolute rate tolerance per unit |L|
@@ -82,7 +84,7 @@ def fiberoripy_rate(func, kwargs, A, L, closure, xi):
 
 
 def test_every_registry_model_has_a_reference():
-    from moldfiber.orientation import MODELS
+    from moldfiber.physics.models import MODELS
     assert set(MODELS) == set(CASES), "a new model needs an entry in CASES (an independent reference)"
 
 

@@ -12,9 +12,12 @@ import pytest
 from conftest import (planar_elongation, random_orientation, random_velocity_gradient, rigid_rotation,
                       simple_shear, typical_params, uniaxial_elongation)
 
-from moldfiber.orientation import CLOSURES, MODEL_NAMES, MODELS, fourth_order, manas_zloczower, rate
-from moldfiber.orientation.flowtype import manas_zloczower_numpy
-from moldfiber.orientation.models import C_PRINCIPAL
+from moldfiber.physics.closures import CLOSURES, fourth_order
+from moldfiber.physics.kinetics import MODEL_NAMES, rate
+from moldfiber.physics.models import MODELS
+from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.physics.flowtype import manas_zloczower_numpy
+from moldfiber.physics.models import C_PRINCIPAL
 
 SHEAR = {"CI": 0.012, "omega": 0.65, "kappa": 0.28}   # PBT-GF30, seed Table 7
 ELONG = {"CI": 0.0019}

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 
 from moldfiber.io.orientation_output import (
-    PROFILE_COLUMNS, SYM6_ORDER, OrientationWriter, extrude_layers, orientation_point_data,
-    profile_table, read_profile, read_profile_header, write_profiles)
+    PROFILE_COLUMNS,
+    SYM6_ORDER,
+    OrientationWriter,
+    extrude_layers,
+    orientation_point_data,
+    profile_table,
+    read_profile,
+    read_profile_header,
+    write_profiles,
+)
 
 K = 4
 B = 1.0e-3  # half gap, m

@@ -26,7 +26,7 @@ from conftest import random_orientation, random_unit_vectors, random_velocity_gr
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from moldfiber.orientation import integrate
+from moldfiber.solvers.ode import integrate
 
 MODELS = {
     "pard_rsc": {"CI": 0.012, "omega": 0.65, "kappa": 0.28},

@@ -7,8 +7,8 @@ import meshio
 import numpy as np
 import pytest
 
-import moldfiber.transport.run as run_mod
-from moldfiber.case import load_case, run_case
+import moldfiber.solvers.transport.run as run_mod
+from moldfiber.pipeline.case import load_case, run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 _INIT = run_mod.OrientationRun.__init__
@@ -64,7 +64,7 @@ def test_an_error_in_the_worker_reaches_the_caller(monkeypatch, tmp_path):
 def test_kinematics_losing_their_symmetry_mid_fill_switch_to_all_layers(monkeypatch, tmp_path):
     """From the 20th step the lower layers' gradients are 1 % stronger: from there on every layer is
     computed (pipelined and in sequence alike, bit for bit)."""
-    import moldfiber.filling.kinematics as kin
+    import moldfiber.solvers.hele_shaw.kinematics as kin
 
     orig = kin.layer_kinematics
     calls = []

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from moldfiber.materials import load_material
-from moldfiber.rheology import VISCOSITY_LAWS, cross_wlf_zero_shear, make_viscosity
+from moldfiber.io.materials import load_material
+from moldfiber.physics.rheology import VISCOSITY_LAWS, cross_wlf_zero_shear, make_viscosity
 
 CROSS = dict(law="cross_wlf", n=0.3, tau_star=1.5e5, D1=2.6e11, D2=323.15, A1=25.0, A2=51.6)
 SPECS = {

@@ -10,13 +10,13 @@
 import numpy as np
 import pytest
 
-from moldfiber.filling.packing import PackingSettings
-from moldfiber.pvt import make_tait
+from moldfiber.solvers.hele_shaw.packing import PackingSettings
+from moldfiber.physics.pvt import make_tait
 
 
 @pytest.fixture(scope="module")
 def tait():
-    from moldfiber.materials import load_material
+    from moldfiber.io.materials import load_material
 
     return make_tait(load_material("pbt_gf30")["pvt"])
 
@@ -42,8 +42,8 @@ def test_bad_start_substeps_is_named(tait):
 
 
 def _disk_transport():
-    from moldfiber.transport import OrientationTransport
-    from moldfiber.transport.disk import annulus_sector_mesh, disk_kinematics, gap_layers
+    from moldfiber.solvers.transport import OrientationTransport
+    from moldfiber.solvers.transport.disk import annulus_sector_mesh, disk_kinematics, gap_layers
 
     pts, tri, gate = annulus_sector_mesh(2e-3, 10e-3, n_r=8, n_theta=3, angle=np.pi / 8)
     zk = gap_layers(3) * 1e-3
@@ -75,9 +75,9 @@ def test_fill_ends_without_a_vanishing_step(switchover):
     had one); the cavity is full and the mass exact to 1e-10."""
     from pathlib import Path
 
-    from moldfiber.filling import FillSettings, fill
-    from moldfiber.mesh import load_mesh
-    from moldfiber.rheology import make_viscosity
+    from moldfiber.solvers.hele_shaw import FillSettings, fill
+    from moldfiber.io.mesh import load_mesh
+    from moldfiber.physics.rheology import make_viscosity
 
     cav = load_mesh(Path(__file__).resolve().parents[1] / "meshes" / "disk.py", params={"size": 2e-3})
     dts = []

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from skfem import MeshTet
 
-from moldfiber.filling.stokes.cavity import cavity_from_arrays, load_volume_mesh
-from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.filling.stokes.orientation import VolumeOrientation
-from moldfiber.filling.stokes.reference import duct_pressure_drop
-from moldfiber.rheology import make_viscosity
+from moldfiber.io.volume_mesh import cavity_from_arrays, load_volume_mesh
+from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.transport.volume import VolumeOrientation
+from moldfiber.solvers.stokes.analytic import duct_pressure_drop
+from moldfiber.physics.rheology import make_viscosity
 
 L, W, H, MU, Q = 0.012, 0.003, 0.002, 500.0, 1.0e-7  # m, m, m, Pa s, m^3/s
 

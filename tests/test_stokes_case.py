@@ -7,7 +7,7 @@ import meshio
 import numpy as np
 import pytest
 
-from moldfiber.case import load_case, run_case
+from moldfiber.pipeline.case import load_case, run_case
 from moldfiber.io.reference import read_reference
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,10 +8,10 @@ the seed paper's Figure 14b (Mz close to 0.5 at the walls, larger in the core).
 import numpy as np
 import pytest
 
-from moldfiber.filling.stokes.cavity import load_volume_mesh
-from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.filling.stokes.record import AtFill
-from moldfiber.rheology import make_viscosity
+from moldfiber.io.volume_mesh import load_volume_mesh
+from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.stokes.record import AtFill
+from moldfiber.physics.rheology import make_viscosity
 
 MU, Q, B, SIZE = 500.0, 1.0e-4, 1.0e-3, 2.5e-4  # Pa s, m^2/s per width, half gap m, element size m
 H = 2 * B

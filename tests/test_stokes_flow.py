@@ -4,9 +4,13 @@ import numpy as np
 import pytest
 from skfem import MeshTet, MeshTri
 
-from moldfiber.filling.stokes import StokesSystem, picard
-from moldfiber.filling.stokes.reference import (duct_pressure_drop, slot_flow_per_width, slot_pressure_gradient,
-                                                slot_velocity)
+from moldfiber.solvers.stokes import StokesSystem, picard
+from moldfiber.solvers.stokes.analytic import (
+    duct_pressure_drop,
+    slot_flow_per_width,
+    slot_pressure_gradient,
+    slot_velocity,
+)
 
 B, LX = 1.0e-3, 0.01  # half gap, length, m
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from skfem import BilinearForm, MeshTet, MeshTri, asm
 
-from moldfiber.filling.stokes.flow import StokesSystem, scatter_scaled, scatter_scaled_numpy
+from moldfiber.solvers.stokes.flow import StokesSystem, scatter_scaled, scatter_scaled_numpy
 
 
 @pytest.fixture(params=["tri", "tet"])

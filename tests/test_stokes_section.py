@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 from skfem import MeshTet
 
-from moldfiber.filling import FillSettings, fill, layer_positions
-from moldfiber.filling.stokes.cavity import cavity_from_arrays, load_volume_mesh
-from moldfiber.filling.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.filling.stokes.orientation import SectionOrientation, VolumeOrientation, through_thickness
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
-from moldfiber.transport.run import OrientationRun
+from moldfiber.solvers.hele_shaw import FillSettings, fill, layer_positions
+from moldfiber.io.volume_mesh import cavity_from_arrays, load_volume_mesh
+from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.transport.volume import SectionOrientation, VolumeOrientation, through_thickness
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
+from moldfiber.solvers.transport.run import OrientationRun
 
 MU, Q, B, SIZE, LENGTH, WIDTH = 500.0, 1.0e-4, 1.0e-3, 2.5e-4, 0.02, 0.002
 MODEL = dict(model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"})

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from skfem import MeshTet
 
-from moldfiber.orientation.integrate import integrate
-from moldfiber.transport.tet import TetTransport
+from moldfiber.solvers.ode import integrate
+from moldfiber.solvers.transport.tet import TetTransport
 
 
 @pytest.mark.parametrize("model, params", [("folgar_tucker", {"CI": 0.01}), ("flow_dependent",

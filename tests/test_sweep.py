@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from moldfiber.calibrate import fit_model, make_curve
-from moldfiber.orientation import integrate, integrate_history
-from moldfiber.sweep import Runner, run
+from moldfiber.solvers.calibrate import fit_model, make_curve
+from moldfiber.solvers.ode import integrate, integrate_history
+from moldfiber.pipeline.sweep import Runner, run
 
 SHEAR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 TASKS = [dict(A0=np.eye(3) / 3, L=SHEAR, t_end=10.0, model="rsc", CI=ci, kappa=k)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import random_orientation, random_rotation
 
-from moldfiber.tensors import check_orientation_tensor, eigh_sym, pack6, project_realizable, unpack6
+from moldfiber.physics.tensors import check_orientation_tensor, eigh_sym, pack6, project_realizable, unpack6
 
 EIG_TOL = 1e-14  # absolute, for tensors of norm <= 1
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from moldfiber.case import load_case, run_case
+from moldfiber.pipeline.case import load_case, run_case
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from scipy.special import erfinv
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.filling.energy import ThermalMaterial
-from moldfiber.filling.packing import PackingSettings
-from moldfiber.filling.thermal_fill import ThermalProcess
-from moldfiber.materials import load_material
-from moldfiber.mesh import load_mesh
-from moldfiber.pvt import Tait, make_tait
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
+from moldfiber.solvers.hele_shaw.packing import PackingSettings
+from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
+from moldfiber.io.materials import load_material
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.pvt import Tait, make_tait
+from moldfiber.physics.rheology import make_viscosity
 
 L, W, H = 0.1, 0.01, 2.0e-3
 PBT = load_material("pbt_gf30")
@@ -80,7 +80,7 @@ def test_frozen_layer_grows_with_contact_time_and_stays_below_the_stagnant_estim
     """The stagnant estimate ``s = 2 sqrt(alpha t) erfinv((T_nf - T_w)/(T_a - T_w))`` (contact time t
     since the melt arrived at T_a) bounds the flow-fed skin from above; at the station filled last the
     skin is thinner than mid-strip."""
-    from moldfiber.filling.gapwise import layer_positions
+    from moldfiber.solvers.hele_shaw.gapwise import layer_positions
 
     proc = ThermalProcess(material=MAT, melt_temperature=533.15, mold_temperature=353.15)
     x = strip.mesh.p[0]

@@ -11,12 +11,17 @@ import numpy as np
 import pytest
 from scipy.special import erfinv
 
-from moldfiber.filling.energy import ThermalMaterial, energy_step
-from moldfiber.filling.gapwise import layer_positions, shape_function
-from moldfiber.filling.hele_shaw import fluidity, stress_integrals
-from moldfiber.filling.thermal import element_fluidity, layer_profiles, make_gap_rheology, rate_factor
-from moldfiber.materials import load_material
-from moldfiber.rheology import make_viscosity
+from moldfiber.solvers.hele_shaw.energy import ThermalMaterial, energy_step
+from moldfiber.solvers.hele_shaw.gapwise import layer_positions, shape_function
+from moldfiber.solvers.hele_shaw.fluidity import fluidity, stress_integrals
+from moldfiber.solvers.hele_shaw.thermal import (
+    element_fluidity,
+    layer_profiles,
+    make_gap_rheology,
+    rate_factor,
+)
+from moldfiber.io.materials import load_material
+from moldfiber.physics.rheology import make_viscosity
 
 MAT = ThermalMaterial(density=1380.0, heat_capacity=1700.0, conductivity=0.27, no_flow_temperature=483.15)
 B = 1.0e-3   # half gap, m
@@ -159,7 +164,7 @@ def test_bad_thermal_input_is_named():
 
 def test_kernel_twins_agree_on_seeded_random_input(rng):
     """``upper_rate_factors`` against the numpy ``rate_factor``; ``assemble_layers`` against numpy."""
-    from moldfiber.filling.thermal import assemble_layers, upper_rate_factors
+    from moldfiber.solvers.hele_shaw.thermal import assemble_layers, upper_rate_factors
 
     visc = make_viscosity({**load_material("pbt_gf30")["viscosity"], "D3": 1e-7}, temperature=533.15)
     rh = make_gap_rheology(visc, 483.15)

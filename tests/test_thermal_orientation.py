@@ -10,13 +10,13 @@ A11 is lower than in the isothermal run, while the core is not frozen.
 import numpy as np
 import pytest
 
-from moldfiber.filling import FillSettings, fill
-from moldfiber.filling.energy import ThermalMaterial
-from moldfiber.filling.thermal_fill import ThermalProcess
-from moldfiber.materials import load_material
-from moldfiber.mesh import load_mesh
-from moldfiber.rheology import make_viscosity
-from moldfiber.transport.run import OrientationRun
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
+from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
+from moldfiber.io.materials import load_material
+from moldfiber.io.mesh import load_mesh
+from moldfiber.physics.rheology import make_viscosity
+from moldfiber.solvers.transport.run import OrientationRun
 
 PBT = load_material("pbt_gf30")
 K = 20
@@ -82,7 +82,7 @@ def test_thermal_plate_skin_differs_from_the_isothermal_plate_in_the_expected_di
 
     from plate_regression import REFERENCE, ROOT, SIZE, read_reference
 
-    from moldfiber.case import load_case, run_case
+    from moldfiber.pipeline.case import load_case, run_case
     from moldfiber.io.orientation_output import read_profile
 
     case = load_case(ROOT / "cases" / "plate_thermal.toml")

@@ -9,8 +9,13 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from moldfiber.transport.disk import annulus_sector_mesh, disk_kinematics, gap_layers, run_disk_transport
-from moldfiber.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
+from moldfiber.solvers.transport.disk import (
+    annulus_sector_mesh,
+    disk_kinematics,
+    gap_layers,
+    run_disk_transport,
+)
+from moldfiber.solvers.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
 
 
 def _sector(n_r=12, n_theta=3, layers=3):
@@ -90,7 +95,7 @@ def test_center_gated_disk_against_exact_reference():
 
 
 def test_unknown_scheme_is_rejected():
-    from moldfiber.transport import OrientationTransport
+    from moldfiber.solvers.transport import OrientationTransport
 
     pts, tri, _ = annulus_sector_mesh(2e-3, 5e-3, n_r=2, n_theta=2)
     with pytest.raises(ValueError, match="unknown advection scheme"):

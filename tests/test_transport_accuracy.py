@@ -25,11 +25,13 @@ import numpy as np
 import pytest
 
 from conftest import random_orientation
-from moldfiber.case import OrientationConfig, OutputConfig, load_case, run_case
-from moldfiber.filling.gapwise import layer_positions
-from moldfiber.orientation import integrate_history, manas_zloczower, rate
-from moldfiber.transport import OrientationTransport
-from moldfiber.transport.disk import disk_reference, eigenvalue_rmsd, gap_layers, run_disk_transport
+from moldfiber.pipeline.case import OrientationConfig, OutputConfig, load_case, run_case
+from moldfiber.solvers.hele_shaw.gapwise import layer_positions
+from moldfiber.solvers.ode import integrate_history
+from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.physics.kinetics import rate
+from moldfiber.solvers.transport import OrientationTransport
+from moldfiber.solvers.transport.disk import disk_reference, eigenvalue_rmsd, gap_layers, run_disk_transport
 
 ROOT = Path(__file__).resolve().parents[1]
 PBT = {"material": "pbt_gf30"}

@@ -2,7 +2,7 @@
 
 The center-gated disk sector (analytic Newtonian kinematics, DESIGN.md
 section 6) is filled by :func:`_fill_disk`, a copy of the fill loop of
-:func:`moldfiber.transport.disk.run_disk_transport` that takes any fill
+:func:`moldfiber.solvers.transport.disk.run_disk_transport` that takes any fill
 schedule and returns the whole transport (every node and layer), so the
 invariants are checked on the full field, not only at the probes. Every
 result must be finite, symmetric, of trace 1 within 1e-10 and have
@@ -22,12 +22,20 @@ import numpy as np
 import pytest
 
 from conftest import typical_params
-from moldfiber._numba import set_threads
-from moldfiber.orientation import CLOSURES, MODEL_NAMES, MODELS
-from moldfiber.transport import OrientationTransport
-from moldfiber.transport.disk import (annulus_sector_mesh, disk_kinematics, disk_reference, eigenvalue_rmsd,
-                                      gap_layers, run_disk_transport)
-from moldfiber.transport.run import inlet_tensor
+from moldfiber.jit import set_threads
+from moldfiber.physics.closures import CLOSURES
+from moldfiber.physics.kinetics import MODEL_NAMES
+from moldfiber.physics.models import MODELS
+from moldfiber.solvers.transport import OrientationTransport
+from moldfiber.solvers.transport.disk import (
+    annulus_sector_mesh,
+    disk_kinematics,
+    disk_reference,
+    eigenvalue_rmsd,
+    gap_layers,
+    run_disk_transport,
+)
+from moldfiber.solvers.transport.run import inlet_tensor
 
 R0, R_OUT, B, Q = 2e-3, 45e-3, 1e-3, 1e-5      # m, m, m, m^3/s (run_disk_transport's defaults)
 PBT = {"material": "pbt_gf30"}

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from moldfiber.filling.weld import weld_lines
+from moldfiber.post.weld import weld_lines
 
 
 def _rect_mesh(L, H, h):
@@ -106,11 +106,11 @@ def test_isolated_local_maxima_are_noise_not_weld_lines():
 
 def test_housing_weld_lines_behind_each_hole():
     """The shipped housing at its default mesh (fill only): weld lines behind its three holes."""
-    from moldfiber.case import load_case
-    from moldfiber.filling import FillSettings, fill
-    from moldfiber.materials import load_material
-    from moldfiber.mesh import load_mesh
-    from moldfiber.rheology import make_viscosity
+    from moldfiber.pipeline.case import load_case
+    from moldfiber.solvers.hele_shaw import FillSettings, fill
+    from moldfiber.io.materials import load_material
+    from moldfiber.io.mesh import load_mesh
+    from moldfiber.physics.rheology import make_viscosity
 
     case = load_case(Path(__file__).resolve().parents[1] / "cases" / "housing.toml")
     cav = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from moldfiber.cli import main
-from moldfiber.materials import read_toml
+from moldfiber.io.materials import read_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
@@ -76,8 +76,8 @@ def test_dem_elongation_folgar_tucker_fit(tmp_path):
     reaches so far), where fibers rarely interact: CI must come out positive but below the seed's
     range 0.001-0.003, and the fit must follow the DEM curve. Measured: CI 2.9e-4, rms 0.0019 (about 60 s).
     """
-    from moldfiber.calibrate import fit_model
-    from moldfiber.workflow import _dem_stage
+    from moldfiber.solvers.calibrate import fit_model
+    from moldfiber.pipeline.workflow import _dem_stage
 
     curve, info = _dem_stage(ROOT / "cases" / "dem" / "elongation_small.toml", tmp_path, "elongation")
     r = fit_model([curve], "folgar_tucker", {"CI": (1e-6, 0.1)}, fixed={"xi": info["xi"]}, popsize=8)

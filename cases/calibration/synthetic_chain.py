@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.calibrate import run_config
-from moldfiber.orientation import integrate_history
+from moldfiber.pipeline.calibrate import run_config
+from moldfiber.solvers.ode import integrate_history
 
 SHEAR = [[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
 ELONG = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 0.0]]

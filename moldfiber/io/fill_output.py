@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .vtk import PvdSeries
+from moldfiber.io.vtk import PvdSeries
 
 __all__ = ["FrameWriter", "probe_nodes"]
 
@@ -26,8 +26,8 @@ class FrameWriter:
     ----------
     pvd : Path
         The ``.pvd`` file of the series.
-    cavity : moldfiber.mesh.CavityMesh
-    output : moldfiber.case.OutputConfig
+    cavity : moldfiber.io.mesh.CavityMesh
+    output : moldfiber.pipeline.case.OutputConfig
         ``frames`` and ``vtk_layers``.
     probes : dict of str -> int
         Probe name -> node.

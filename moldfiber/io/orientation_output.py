@@ -11,15 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..tensors import eigh_sym
-from .vtk import PvdSeries, write_unstructured
+from moldfiber.physics.tensors import eigh_sym
+from moldfiber.io.vtk import PvdSeries, write_unstructured
 
 __all__ = ["SYM6_ORDER", "PROFILE_COLUMNS", "extrude_layers", "orientation_point_data",
            "OrientationWriter", "profile_table", "write_profiles", "read_profile", "read_profile_header"]
 
 #: (i, j) of the 6 stored components of a symmetric tensor in the order VTK and
 #: ParaView read them: XX, YY, ZZ, XY, YZ, XZ (``vtkMath::TensorFromSymmetricTensor``).
-#: Not the Voigt order of :data:`moldfiber.tensors.VOIGT`.
+#: Not the Voigt order of :data:`moldfiber.physics.tensors.VOIGT`.
 SYM6_ORDER = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
 
 #: Columns of a profile CSV, in order.

@@ -1,0 +1,263 @@
+"""Closure approximations ``A4 = A4(A)`` for the fourth-order orientation tensor.
+
+Kernels never build the 81 components of ``A4``. Every closure here is an
+isotropic function of A, so in the principal frame of A it has only the
+components ``A_iijj`` and ``A_ijij`` (:func:`closure_moduli`), and every model
+needs only ``A4 : X`` for a symmetric ``X``. The IBOF and linear closures are
+sums of symmetrised dyads ``S(p, q)`` of I, A and A^2, whose principal
+components follow in closed form.
+``fourth_order`` (numpy) builds the full tensors for tests and users.
+
+References
+----------
+Advani, Tucker, J. Rheol. 31 (1987) 751, doi:10.1122/1.549945 (linear, quadratic, hybrid).
+Chung, Kwon, J. Rheol. 46 (2002) 169, doi:10.1122/1.1423312 (IBOF).
+Cintra, Tucker, J. Rheol. 39 (1995) 1095, doi:10.1122/1.550630 (ORF).
+Chung, Kwon, Polym. Compos. 22 (2001) 636, doi:10.1002/pc.10566 (ORW3).
+"""
+
+from itertools import permutations
+
+import numpy as np
+
+from moldfiber.jit import jit
+from moldfiber.physics.tensors import matmul as _matmul
+
+LINEAR, QUADRATIC, HYBRID, IBOF, ORF, ORW3 = range(6)
+
+#: Closure registry: user name -> kernel code.
+CLOSURES = {"linear": LINEAR, "quadratic": QUADRATIC, "hybrid": HYBRID, "ibof": IBOF, "orf": ORF, "orw3": ORW3}
+
+# Chung & Kwon (2002) IBOF: beta3, beta4, beta6 as 5th-order polynomials in the
+# invariants II, III (21 coefficients each; order of terms in _ibof_terms).
+IBOF_COEF = np.array([
+    [0.24940908165786e2, -0.435101153160329e3, 0.372389335663877e4, 0.703443657916476e4,
+     0.823995187366106e6, -0.133931929894245e6, 0.880683515327916e6, -0.991630690741981e7,
+     -0.159392396237307e5, 0.800970026849796e7, -0.237010458689252e7, 0.379010599355267e8,
+     -0.337010820273821e8, 0.322219416256417e5, -0.257258805870567e9, 0.214419090344474e7,
+     -0.449275591851490e8, -0.213133920223355e8, 0.157076702372204e10, -0.232153488525298e5,
+     -0.395769398304473e10],
+    [-0.497217790110754e0, 0.234980797511405e2, -0.391044251397838e3, 0.153965820593506e3,
+     0.152772950743819e6, -0.213755248785646e4, -0.400138947092812e4, -0.185949305922308e7,
+     0.296004865275814e4, 0.247717810054366e7, 0.101013983339062e6, 0.732341494213578e7,
+     -0.147919027644202e8, -0.104092072189767e5, -0.635149929624336e8, -0.247435106210237e6,
+     -0.902980378929272e7, 0.724969796807399e7, 0.487093452892595e9, 0.138088690964946e5,
+     -0.160162178614234e10],
+    [0.234146291570999e2, -0.412048043372534e3, 0.319553200392089e4, 0.573259594331015e4,
+     -0.485212803064813e5, -0.605006113515592e5, -0.477173740017567e5, 0.599066486689836e7,
+     -0.110656935176569e5, -0.460543580680696e8, 0.203042960322874e7, -0.556606156734835e8,
+     0.567424911007837e9, 0.128967058686204e5, -0.152752854956514e10, -0.499321746092534e7,
+     0.132124828143333e9, -0.162359994620983e10, 0.792526849882218e10, 0.466767581292985e4,
+     -0.128050778279459e11],
+])
+
+# Orthotropic fitted closures: rows give A1111, A2222, A3333 in the principal
+# frame as polynomials in the two largest eigenvalues (terms in _orth_terms).
+ORF_COEF = np.array([
+    [0.060964, 0.371243, 0.555301, -0.369160, 0.318266, 0.371218, 0.0, 0.0, 0.0, 0.0],
+    [0.124711, -0.389402, 0.258844, 0.086169, 0.796080, 0.544992, 0.0, 0.0, 0.0, 0.0],
+    [1.228982, -2.054116, 0.821548, -2.260574, 1.053907, 1.819756, 0.0, 0.0, 0.0, 0.0],
+])
+ORW3_COEF = np.array([
+    [-0.1480648093, 0.8084618453, 0.3722003446, 0.7765597096, -1.3431772379,
+     -1.7366749542, 0.8895946393, 1.7367571741, -0.0324756095, 0.6631716575],
+    [-0.2106349673, 0.9092350296, -1.2840654776, 1.1104441966, 0.1260059291,
+     -2.5375632310, 1.9988098293, 1.4863151577, 0.5856304774, -0.0756740034],
+    [0.4868019601, 0.5776328438, -2.2462007509, 0.4605743789, -1.9088154281,
+     -4.8900459209, 4.0544348937, 3.8542602127, 1.1817992322, 0.9512305286],
+])
+
+
+@jit
+def _ibof_terms(II, III):
+    return (1.0, II, II * II, III, III * III, II * III, II * II * III, II * III * III,
+            II ** 3, III ** 3, II ** 3 * III, II * II * III * III, II * III ** 3, II ** 4,
+            III ** 4, II ** 4 * III, II ** 3 * III * III, II * II * III ** 3, II * III ** 4,
+            II ** 5, III ** 5)
+
+
+@jit
+def ibof_betas(II, III):
+    """The six IBOF coefficients beta1..beta6 from the invariants II and III of A."""
+    t = _ibof_terms(II, III)
+    b3 = 0.0
+    b4 = 0.0
+    b6 = 0.0
+    for k in range(21):
+        b3 += IBOF_COEF[0, k] * t[k]
+        b4 += IBOF_COEF[1, k] * t[k]
+        b6 += IBOF_COEF[2, k] * t[k]
+    b1 = 0.6 * (-1.0 / 7.0 + 0.2 * b3 * (1.0 / 7.0 + 4.0 / 7.0 * II + 8.0 / 3.0 * III)
+                - b4 * (0.2 - 8.0 / 15.0 * II - 14.0 / 15.0 * III)
+                - b6 * (1.0 / 35.0 - 24.0 / 105.0 * III - 4.0 / 35.0 * II
+                        + 16.0 / 15.0 * II * III + 8.0 / 35.0 * II * II))
+    b2 = 6.0 / 7.0 * (1.0 - 0.2 * b3 * (1.0 + 4.0 * II) + 1.4 * b4 * (1.0 / 6.0 - II)
+                      - b6 * (-0.2 + 2.0 / 3.0 * III + 0.8 * II - 1.6 * II * II))
+    b5 = -0.8 * b3 - 1.4 * b4 - 1.2 * b6 * (1.0 - 4.0 / 3.0 * II)
+    return b1, b2, b3, b4, b5, b6
+
+
+@jit
+def _dyad_moduli(b1, b2, b3, b4, b5, b6, lam, Md, Mo):
+    """Principal-frame moduli of ``sum_k beta_k S(p_k, q_k)`` over the dyads
+    (d,d) (d,a) (a,a) (d,a2) (a,a2) (a2,a2): a fully symmetric A4 with
+    ``A_iiii = 3 H_ii`` and ``A_iijj = A_ijij = H_ij``."""
+    for i in range(3):
+        li = lam[i]
+        for j in range(i, 3):
+            lj = lam[j]
+            h = (2.0 * b1 + b2 * (li + lj) + 2.0 * b3 * li * lj + b4 * (li * li + lj * lj)
+                 + b5 * li * lj * (li + lj) + 2.0 * b6 * li * li * lj * lj) / 6.0
+            if i == j:
+                Md[i, i] = 3.0 * h
+                Mo[i, i] = 0.0
+            else:
+                Md[i, j] = Md[j, i] = h
+                Mo[i, j] = Mo[j, i] = h
+
+
+@jit
+def _orth_terms(e1, e2):
+    return (1.0, e1, e1 * e1, e2, e2 * e2, e1 * e2, e1 * e1 * e2, e1 * e2 * e2, e1 ** 3, e2 ** 3)
+
+
+@jit
+def _orthotropic_moduli(coef, lam, Md, Mo):
+    """Orthotropic fitted closure: A_iiii fitted, A_iijj from A_ijkk = A_ij."""
+    t = _orth_terms(lam[0], lam[1])
+    for r in range(3):
+        s = 0.0
+        for k in range(10):
+            s += coef[r, k] * t[k]
+        Md[r, r] = s
+        Mo[r, r] = 0.0
+    f0 = lam[0] - Md[0, 0]
+    f1 = lam[1] - Md[1, 1]
+    f2 = lam[2] - Md[2, 2]
+    Md[1, 2] = Md[2, 1] = Mo[1, 2] = Mo[2, 1] = 0.5 * (f1 + f2 - f0)
+    Md[0, 2] = Md[2, 0] = Mo[0, 2] = Mo[2, 0] = 0.5 * (f0 + f2 - f1)
+    Md[0, 1] = Md[1, 0] = Mo[0, 1] = Mo[1, 0] = 0.5 * (f0 + f1 - f2)
+
+
+@jit
+def closure_moduli(closure, lam, Md, Mo):
+    """The closure in the principal frame of A (eigenvalues ``lam``, descending).
+
+    Every closure here is an isotropic function of A, so in the frame of A's
+    eigenvectors ``A4:X`` has ``(A4:X)_ii = sum_j Md_ij X_jj`` and
+    ``(A4:X)_ij = 2 Mo_ij X_ij`` (i != j): six numbers per tensor instead of 81.
+    """
+    if closure == IBOF:
+        II = lam[0] * lam[1] + lam[1] * lam[2] + lam[0] * lam[2]
+        III = lam[0] * lam[1] * lam[2]
+        b1, b2, b3, b4, b5, b6 = ibof_betas(II, III)
+        _dyad_moduli(b1, b2, b3, b4, b5, b6, lam, Md, Mo)
+    elif closure == LINEAR or closure == HYBRID:
+        f = 0.0
+        if closure == HYBRID:
+            f = 1.0 - 27.0 * lam[0] * lam[1] * lam[2]
+        _dyad_moduli(-3.0 / 35.0 * (1.0 - f), 6.0 / 7.0 * (1.0 - f), 0.0, 0.0, 0.0, 0.0, lam, Md, Mo)
+        for i in range(3):
+            for j in range(3):
+                Md[i, j] += f * lam[i] * lam[j]     # quadratic part a (a:X): no ijij term
+    elif closure == QUADRATIC:
+        for i in range(3):
+            for j in range(3):
+                Md[i, j] = lam[i] * lam[j]
+                Mo[i, j] = 0.0
+    elif closure == ORF:
+        _orthotropic_moduli(ORF_COEF, lam, Md, Mo)
+    else:
+        _orthotropic_moduli(ORW3_COEF, lam, Md, Mo)
+
+
+@jit
+def apply_moduli(Md, Mo, X, out):
+    """``out = A4:X`` in the principal frame from the moduli of :func:`closure_moduli`."""
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s += Md[i, j] * X[j, j]
+        out[i, i] = s
+        for j in range(3):
+            if j != i:
+                out[i, j] = 2.0 * Mo[i, j] * X[i, j]
+
+
+@jit
+def contract_point(closure, a, X, lam, R, out, wk):
+    """``out = A4(a) : X`` in the lab frame for one point; ``lam``, ``R`` are the
+    eigen-pairs of ``a`` (descending, columns); ``wk`` is a (>= 4, 3, 3) work array."""
+    Md, Mo, Xh, Yh = wk[0], wk[1], wk[2], wk[3]
+    closure_moduli(closure, lam, Md, Mo)
+    _matmul(X, R, Yh)
+    _matmul(R.T, Yh, Xh)
+    apply_moduli(Md, Mo, Xh, Yh)
+    _matmul(Yh, R.T, Xh)
+    _matmul(R, Xh, out)
+
+
+# --------------------------------------------------------------------------
+# numpy twin: full fourth-order tensors, built independently of the kernels
+# --------------------------------------------------------------------------
+_PERMS = list(permutations(range(4)))
+
+
+def _symmetrize4(T):
+    n = T.ndim - 4
+    return sum(np.transpose(T, (*range(n), *(n + p for p in perm))) for perm in _PERMS) / 24.0
+
+
+def fourth_order(A, closure="ibof"):
+    """Full closed fourth-order tensors ``A4`` of shape (..., 3, 3, 3, 3) (numpy).
+
+    Parameters
+    ----------
+    A : (..., 3, 3) second-order orientation tensors.
+    closure : str
+        A name of :data:`CLOSURES`.
+    """
+    code = closure_code(closure)
+    A = np.asarray(A, dtype=float)
+    d = np.broadcast_to(np.eye(3), A.shape)
+    dyad = lambda p, q: np.einsum("...ij,...kl->...ijkl", p, q)  # noqa: E731
+    if code in (LINEAR, HYBRID):
+        lin = 6.0 / 7.0 * _symmetrize4(dyad(d, A)) - 3.0 / 35.0 * _symmetrize4(dyad(d, d))
+    if code == LINEAR:
+        return lin
+    if code == QUADRATIC:
+        return dyad(A, A)
+    if code == HYBRID:
+        f = (1.0 - 27.0 * np.linalg.det(A))[..., None, None, None, None]
+        return (1.0 - f) * lin + f * dyad(A, A)
+    if code == IBOF:
+        II = 0.5 * (np.trace(A, axis1=-2, axis2=-1) ** 2 - np.einsum("...ij,...ji->...", A, A))
+        III = np.linalg.det(A)
+        b = [np.asarray(x)[..., None, None, None, None] for x in np.vectorize(ibof_betas.py_func)(II, III)]
+        A2 = A @ A
+        pairs = [(d, d), (d, A), (A, A), (d, A2), (A, A2), (A2, A2)]
+        return sum(bk * _symmetrize4(dyad(p, q)) for bk, (p, q) in zip(b, pairs))
+    lam, R = np.linalg.eigh(A)
+    lam, R = lam[..., ::-1], R[..., ::-1]
+    coef = ORF_COEF if code == ORF else ORW3_COEF
+    t = np.stack(np.broadcast_arrays(*_orth_terms.py_func(lam[..., 0], lam[..., 1])), axis=-1)
+    Ad = np.einsum("rk,...k->...r", coef, t)
+    f = lam - Ad
+    off = {(1, 2): 0.5 * (f[..., 1] + f[..., 2] - f[..., 0]),
+           (0, 2): 0.5 * (f[..., 0] + f[..., 2] - f[..., 1]),
+           (0, 1): 0.5 * (f[..., 0] + f[..., 1] - f[..., 2])}
+    Ah = np.zeros(A.shape[:-2] + (3, 3, 3, 3))
+    for i in range(3):
+        Ah[..., i, i, i, i] = Ad[..., i]
+    for (i, j), v in off.items():
+        for idx in ((i, i, j, j), (j, j, i, i), (i, j, i, j), (j, i, j, i), (i, j, j, i), (j, i, i, j)):
+            Ah[(...,) + idx] = v
+    return np.einsum("...im,...jn,...ko,...lp,...mnop->...ijkl", R, R, R, R, Ah)
+
+
+def closure_code(name) -> int:
+    """Kernel code of a closure name; ``ValueError`` listing the valid names."""
+    key = str(name).lower()
+    if key not in CLOSURES:
+        raise ValueError(f"unknown closure {name!r}; valid closures: {', '.join(CLOSURES)}")
+    return CLOSURES[key]

@@ -1,0 +1,1 @@
+"""Floor 4, pipeline: case files, the solver registry, runs, sweeps and the workflow."""

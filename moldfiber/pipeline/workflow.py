@@ -1,0 +1,139 @@
+"""The whole chain in one command (seed Figure 12): DEM virtual tests -> fitted sets -> part simulation.
+
+``moldfiber workflow FILE --out DIR`` reads a workflow TOML file::
+
+    [dem]                                   # DEM case files (moldfiber.solvers.dem), relative to FILE
+    shear = "../dem/shear_small.toml"
+    elongation = "../dem/elongation_small.toml"
+    [fit]                                   # optional: the branch specs of calibrate.fit_flow_dependent
+    closure = "ibof"
+    shear = { model = "pard_rsc", fit = { CI = [1e-4, 0.1], omega = [0.5, 1.0], kappa = [0.05, 1.0] } }
+    elongation = { model = "folgar_tucker", fit = { CI = [1e-5, 0.1] } }
+    popsize = 15
+    [case]                                  # the part simulation that uses the fitted sets
+    file = "../plate.toml"
+    size = 1.0e-3                           # optional mesh size override, m
+
+and runs (1) the virtual shear and elongation tests, (2) the fit of the
+flow-dependent model's shear set (to the shear test) and elongation set (to
+the elongation test), written as a material-layout parameter file, (3) the
+case with ``[orientation] params = { material = <that file> }``. It writes
+``DIR/dem_shear``, ``DIR/dem_elongation``, ``DIR/calibration``, ``DIR/case``
+and ``DIR/workflow.json``: each stage's result and time.
+"""
+
+import dataclasses
+import json
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["run_workflow"]
+
+_TABLES = {"dem": {"shear", "elongation"}, "fit": {"closure", "shear", "elongation", "popsize", "seed"},
+           "case": {"file", "size"}}
+
+
+def _load(path):
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"workflow file {path} does not exist")
+    cfg = tomllib.loads(path.read_text())
+    for t in cfg:
+        if t not in _TABLES:
+            raise ValueError(f"workflow file {path}: unknown table [{t}]; valid: {', '.join(sorted(_TABLES))}")
+        bad = set(cfg[t]) - _TABLES[t]
+        if bad:
+            raise ValueError(f"workflow file {path}: unknown key(s) {sorted(bad)} in [{t}]; "
+                             f"valid: {', '.join(sorted(_TABLES[t]))}")
+    for t, keys in (("dem", ("shear", "elongation")), ("case", ("file",))):
+        for k in keys:
+            if k not in cfg.get(t, {}):
+                raise ValueError(f"workflow file {path}: [{t}] needs {k!r}")
+    return path, cfg
+
+
+def _velocity_gradient(flow):
+    L = np.zeros((3, 3))
+    if flow["kind"] == "shear":
+        L[0, 1] = flow["rate"]                      # u = (G y, 0, 0), as moldfiber.solvers.dem.SimpleShear
+    else:
+        L[0, 0], L[1, 1] = flow["rate"], -flow["rate"]   # u = (e x, -e y, 0)
+    return L
+
+
+def _dem_stage(case_path, out, kind):
+    from moldfiber.solvers.calibrate.curves import make_curve
+    from moldfiber.pipeline.dem import load_case, run_virtual_test
+
+    c = load_case(case_path)
+    if c["flow"]["kind"] != kind:
+        raise ValueError(f"DEM case {case_path}: [flow] kind is {c['flow']['kind']!r}, the workflow's "
+                         f"[dem] {kind} needs {kind!r}")
+    t0 = time.perf_counter()
+    r = run_virtual_test(case_path, out)
+    curve = make_curve(r.t, r.A, _velocity_gradient(c["flow"]), name=f"DEM {kind}")
+    info = {"case": str(case_path), "out": str(out), "fibers": int(r.x.shape[0]),
+            "volume_fraction": float(r.stats.get("volume_fraction", np.nan)), "steps": int(r.stats.get("steps", 0)),
+            "strain": float(r.strain[-1]), "A_end": np.round(r.A[-1], 6).tolist(), "xi": float(c["fiber"].xi),
+            "wall_time_s": time.perf_counter() - t0}
+    return curve, info
+
+
+def run_workflow(path, out_dir, *, progress=False) -> dict:
+    """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
+    from moldfiber.post.calibration_plots import _jsonable
+    from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
+    from moldfiber.pipeline.case import load_case, run_case
+
+    wall0 = time.perf_counter()
+    path, cfg = _load(path)
+    base, out = path.parent, Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"workflow": str(path), "stages": {}}
+    curves = {}
+    for kind in ("shear", "elongation"):
+        curves[kind], summary["stages"][f"dem_{kind}"] = _dem_stage(base / cfg["dem"][kind], out / f"dem_{kind}", kind)
+    xi_s, xi_e = summary["stages"]["dem_shear"]["xi"], summary["stages"]["dem_elongation"]["xi"]
+    if abs(xi_s - xi_e) > 1e-9:
+        raise ValueError(f"workflow file {path}: the shear and elongation DEM cases have fibers of other shape "
+                         f"factors ({xi_s:.6f}, {xi_e:.6f}); the flow-dependent model has one xi")
+    fit = cfg.get("fit", {})
+    kw = {k: fit[k] for k in ("popsize", "seed") if k in fit}
+    t0 = time.perf_counter()
+    res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.get("shear")),
+                             elongation=_bounds(fit.get("elongation")), xi=xi_s, closure=fit.get("closure", "ibof"),
+                             out_dir=out / "calibration", **kw)
+    params_file = res["files"]["toml"]
+    summary["stages"]["calibration"] = {
+        "params": res["params"], "file": params_file, "wall_time_s": time.perf_counter() - t0,
+        "rms": {"shear": res["shear"].rms, "elongation": res["elongation"].rms},
+        "uncertainty": {"shear": res["shear"].uncertainty, "elongation": res["elongation"].uncertainty}}
+    case = load_case(base / cfg["case"]["file"])
+    if case.orientation is None:
+        raise ValueError(f"workflow file {path}: the case {cfg['case']['file']} has no [orientation] table")
+    mesh = case.mesh
+    if "size" in cfg["case"]:
+        mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg["case"]["size"])})
+    case = dataclasses.replace(case, mesh=mesh, orientation=dataclasses.replace(
+        case.orientation, model="flow_dependent", params={"material": params_file}))
+    t0 = time.perf_counter()
+    s = run_case(case, out / "case", progress=progress)
+    summary["stages"]["case"] = {"case": str(case.path), "out": str(out / "case"), "n_nodes": s["n_nodes"],
+                                 "fill_time_s": s["fill_time_s"], "profiles": s["orientation"]["profiles"],
+                                 "wall_time_s": time.perf_counter() - t0}
+    summary["wall_time_s"] = time.perf_counter() - wall0
+    (out / "workflow.json").write_text(json.dumps(_jsonable(summary), indent=1))
+    return summary
+
+
+def _bounds(spec):
+    """TOML arrays [low, high] -> tuples, as the fit takes them."""
+    if not spec:
+        return None
+    spec = dict(spec)
+    if "fit" in spec:
+        spec["fit"] = {k: tuple(v) for k, v in spec["fit"].items()}
+    return spec

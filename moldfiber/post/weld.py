@@ -1,0 +1,135 @@
+"""Weld and meld lines from the fill-time field: where melt fronts meet, and at what angle.
+
+The front moves along ``grad t_fill``. Each node ``j`` gets a front
+direction ``d_j``: the area-weighted mean of the P1 gradients of its
+triangles, trusted only where those agree (``|mean g| >= coherence * mean |g|``;
+on a meeting line the two sides cancel and the node has no direction of its
+own). Node ``i`` is where fronts meet when two of its neighbours ``j``,
+``l`` filled before it, their fronts head for it (``d_j . (x_i - x_j) > 0``)
+and converge (``(x_l - x_j) . (d_j - d_l) > 0``: a front that fans out from a
+gate diverges), from directions at an angle ``beta`` to each other. They meet
+there with the **meeting angle** ``theta = 180 deg - beta`` (the largest
+``beta`` over such pairs): 0 deg head-on, 180 deg for one front (the
+convention of Moldex3D and of the usual weld/meld definition). A meeting
+angle below 135 deg is a weld line, above it a meld line. Fronts whose
+directions differ by less than ``beta_min`` (default 20 deg: the scatter of
+fill-time gradients on an unstructured mesh) count as one front, and meeting
+lines of fewer than ``min_nodes`` connected nodes are dropped as noise.
+
+Pure function of the mesh and the fill-time field; it runs once after the fill.
+"""
+
+import numpy as np
+
+from moldfiber.jit import jit
+
+__all__ = ["weld_lines", "WELD_ANGLE_DEG"]
+
+#: meeting angle below which converging fronts form a weld line (above: a meld line), deg
+WELD_ANGLE_DEG = 135.0
+
+
+@jit
+def _meeting(nb_ptr, nb, x, tf, d, ok, cos_min, out):
+    n = nb_ptr.size - 1
+    for i in range(n):
+        best = 2.0
+        for a in range(nb_ptr[i], nb_ptr[i + 1]):
+            j = nb[a]
+            if not (ok[j] and tf[j] < tf[i]):
+                continue
+            if d[j, 0] * (x[i, 0] - x[j, 0]) + d[j, 1] * (x[i, 1] - x[j, 1]) <= 0.0:
+                continue
+            for b in range(a + 1, nb_ptr[i + 1]):
+                m = nb[b]
+                if not (ok[m] and tf[m] < tf[i]):
+                    continue
+                if d[m, 0] * (x[i, 0] - x[m, 0]) + d[m, 1] * (x[i, 1] - x[m, 1]) <= 0.0:
+                    continue
+                conv = (x[m, 0] - x[j, 0]) * (d[j, 0] - d[m, 0]) + (x[m, 1] - x[j, 1]) * (d[j, 1] - d[m, 1])
+                c = d[j, 0] * d[m, 0] + d[j, 1] * d[m, 1]
+                if conv > 0.0 and c < best:
+                    best = c
+        out[i] = best if best <= cos_min else np.nan
+
+
+def weld_lines(points, triangles, fill_time, *, beta_min_deg=20.0, weld_angle_deg=WELD_ANGLE_DEG,
+               coherence=0.7, min_nodes=8, strong_deg=90.0):
+    """Meeting angle of converging melt fronts at each node, and the weld-line nodes.
+
+    Parameters
+    ----------
+    points : (N, 2) node coordinates, m.
+    triangles : (E, 3) node indices.
+    fill_time : (N,) time at which each node filled, s; NaN (or negative) where it never filled.
+    beta_min_deg : fronts whose directions differ by less than this are one front, deg.
+    weld_angle_deg : meeting angles below this are weld lines, above it meld lines, deg.
+    coherence : how well a node's triangle gradients must agree for it to have a front direction.
+    min_nodes : a meeting line must join at least this many nodes (connected by mesh edges):
+        the control-volume front is jagged at the scale of one element, and near a gate its
+        fill time has isolated local maxima that look like meetings (on the 21k plate: 73
+        weld nodes scattered around the gate with no filter, 3 with 8 nodes, while the weld
+        lines behind the housing's holes are kept whole). Shorter lines are kept where their
+        smallest meeting angle is below ``strong_deg`` (deg): fronts meeting nearly head-on, as
+        behind a small hole, are no noise (the gate's noise meets at 91 deg and more there).
+
+    Returns
+    -------
+    meeting_angle : (N,) deg, NaN where no two fronts meet.
+    weld : (N,) bool, meeting angle below ``weld_angle_deg``.
+    """
+    p = np.asarray(points, dtype=float)
+    t = np.asarray(triangles, dtype=np.int64)
+    tf = np.asarray(fill_time, dtype=float).copy()
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points must have shape (N, 2) in m, got {p.shape}")
+    if tf.shape != (len(p),):
+        raise ValueError(f"fill_time must have shape (N,) = ({len(p)},), got {tf.shape}")
+    if not 0.0 <= beta_min_deg < 180.0 or not 0.0 < weld_angle_deg <= 180.0:
+        raise ValueError(f"beta_min_deg must be in [0, 180) and weld_angle_deg in (0, 180], got "
+                         f"{beta_min_deg}, {weld_angle_deg}")
+    tf[~(tf >= 0.0)] = np.nan
+    x, y = p[t, 0], p[t, 1]
+    det = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    f0, f1, f2 = tf[t[:, 0]], tf[t[:, 1]], tf[t[:, 2]]
+    gx = ((f1 - f0) * (y[:, 2] - y[:, 0]) - (f2 - f0) * (y[:, 1] - y[:, 0])) / det
+    gy = ((f2 - f0) * (x[:, 1] - x[:, 0]) - (f1 - f0) * (x[:, 2] - x[:, 0])) / det
+    g = np.hypot(gx, gy)
+    area = 0.5 * np.abs(det)
+    good = np.isfinite(g)
+    w = np.where(good, area, 0.0)
+    n = len(p)
+    G = np.zeros((n, 2))
+    M = np.zeros(n)
+    for c in range(3):
+        np.add.at(G, t[good, c], w[good, None] * np.column_stack([gx[good], gy[good]]))
+        np.add.at(M, t[good, c], w[good] * g[good])
+    norm = np.hypot(G[:, 0], G[:, 1])
+    ok = (norm > 0.0) & (norm >= coherence * M) & np.isfinite(tf)
+    d = np.zeros((n, 2))
+    d[ok] = G[ok] / norm[ok, None]
+    e = np.unique(np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    e = np.concatenate([e, e[:, ::-1]])
+    e = e[np.argsort(e[:, 0], kind="stable")]
+    nb_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(e[:, 0], minlength=n), out=nb_ptr[1:])
+    cosb = np.empty(n)
+    _meeting(nb_ptr, np.ascontiguousarray(e[:, 1]), np.ascontiguousarray(p), np.nan_to_num(tf, nan=np.inf), d, ok,
+             np.cos(np.radians(beta_min_deg)), cosb)
+    cosb[~np.isfinite(tf)] = np.nan
+    theta = 180.0 - np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
+    theta[np.isnan(cosb)] = np.nan
+    meet = np.isfinite(theta)
+    if min_nodes > 1 and meet.any():
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        pair = e[meet[e[:, 0]] & meet[e[:, 1]]]
+        graph = coo_matrix((np.ones(len(pair)), (pair[:, 0], pair[:, 1])), shape=(n, n))
+        _, label = connected_components(graph, directed=False)
+        size = np.bincount(label[meet], minlength=label.max() + 1)
+        strongest = np.full(label.max() + 1, 180.0)
+        np.minimum.at(strongest, label[meet], theta[meet])
+        # short lines are kept where the fronts meet nearly head-on (behind a small hole)
+        theta[meet & (size[label] < min_nodes) & (strongest[label] >= strong_deg)] = np.nan
+    return theta, np.nan_to_num(theta, nan=180.0) < weld_angle_deg

@@ -1,0 +1,29 @@
+"""Calibration: fit orientation-model parameters to A(t) curves (issue 6, seed Figure 12).
+
+Public API: :func:`fit_model` (any registry model, differential evolution +
+polish + profile uncertainty), :func:`fit_flow_dependent` (shear and
+elongation sets -> flow-dependent parameter file), :class:`Curve`,
+:func:`make_curve`, :func:`read_curve_csv`, :func:`load_meyer2020` (public DFS
+shear data), :func:`write_outputs` (TOML, JSON, PNG), :class:`Objective`,
+:func:`run_config` (a calibration TOML file -> fit -> outputs).
+"""
+
+from moldfiber.solvers.calibrate.curves import (
+    MEYER2020_XI,
+    SHEAR_YX,
+    Curve,
+    dfs_data_dir,
+    load_meyer2020,
+    make_curve,
+    read_curve_csv,
+    shape_factor_of,
+    zhang_aspect_ratio,
+)
+from moldfiber.solvers.calibrate.fit import FitResult, fit_model
+from moldfiber.solvers.calibrate.objective import DEFAULT_COMPONENTS, Objective
+from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
+
+__all__ = ["fit_model", "fit_flow_dependent", "FitResult", "Objective", "Curve", "make_curve",
+           "read_curve_csv", "load_meyer2020", "dfs_data_dir", "zhang_aspect_ratio", "shape_factor_of", "MEYER2020_XI", "SHEAR_YX",
+           "DEFAULT_COMPONENTS",
+           ]

@@ -1,0 +1,113 @@
+"""One fill step as the orientation transport sees it: the :class:`FillStep` and how it is built."""
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.solvers.hele_shaw.gapwise import gap_averaged_shear_rate, layer_kinematics, nodal_average
+
+__all__ = ["FillStep", "step_kinematics"]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FillStep:
+    """State of one step, valid over ``[time, time + dt)``; arrays are nodes first, then layers.
+
+    ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
+    kinematics are set on wet nodes and are zero elsewhere).
+
+    The layer fields ``u``, ``L`` and ``mz`` are computed on first access
+    (a step nobody asks them of costs no layer kinematics: frames, probes
+    and the orientation transport read them only on their own steps); they
+    are None when the fill runs without kinematics.
+    """
+
+    index: int
+    time: float  # s
+    dt: float  # s
+    fill: np.ndarray  # (n,) fill fraction at the step start
+    filled: np.ndarray  # (n,) bool
+    wet: np.ndarray  # (n,) bool
+    pressure: np.ndarray  # (n,) Pa
+    grad_p: np.ndarray  # (n, 2) Pa/m
+    q: np.ndarray  # (n, 2) m^2/s, flow per unit width
+    dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
+    z: np.ndarray  # (n, k) m, layer positions
+    shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
+    gate_pressure: float  # Pa
+    flow_rate: float  # m^3/s
+    temperature: np.ndarray | None = None  # (n, k) K, layer temperatures at the step start (thermal fills)
+    frozen: np.ndarray | None = None  # (n, k) bool, layers below the no-flow temperature (thermal fills)
+    phase: str = "fill"  # "fill" or "pack" (thermal fills: packing and holding after the fill)
+    layers: object = field(default=None, repr=False)  # () -> (u, L, mz), called once on first access
+
+    @cached_property
+    def _layer_fields(self):
+        return self.layers() if self.layers is not None else (None, None, None)
+
+    @property
+    def u(self) -> np.ndarray | None:
+        """(n, k, 3) m/s, layer velocities."""
+        return self._layer_fields[0]
+
+    @property
+    def L(self) -> np.ndarray | None:
+        """(n, k, 3, 3) 1/s, ``L[..., i, j] = du_i/dx_j``."""
+        return self._layer_fields[1]
+
+    @property
+    def mz(self) -> np.ndarray | None:
+        """(n, k) Manas-Zloczower number (unclipped; 0.5 where L = 0)."""
+        return self._layer_fields[2]
+
+
+
+def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops,
+                    account=None, thermal_layers=None):
+    """Assemble the :class:`FillStep` of one step from its pressure field.
+
+    Recovers nodal ``grad p``, ``q = -S grad p`` and ``dq/dx`` by area-weighted
+    averaging over the wet triangles (those with a full node; ``dq`` gets one
+    extra smoothing pass); the layer kinematics and Mz on the wet nodes follow
+    when first asked for. ``ops`` are the node-triangle incidence and the
+    sparse P1 gradient operator; ``account(seconds)`` receives the time of
+    the deferred layer kinematics.
+    ``thermal_layers`` (thermal fills): ``(grad_p, q, dq, wet) -> (u, L, shear_rate_avg, extra)``
+    replaces the isothermal layer kinematics (computed at once); ``extra`` holds further FillStep fields.
+    """
+    T, Gop = ops
+    ne = t_el.shape[1]
+    wet_el = np.any(full[t_el], axis=0)
+    wet = (f > 0) | full
+    gp_e = (Gop @ p).reshape(ne, 2)
+    q_e = -S[:, None] * gp_e
+    w = np.where(wet_el, area, 0.0)
+    gq = nodal_average(np.concatenate([gp_e, q_e], axis=1), t_el, w, n, T)
+    gp, q = gq[:, :2], np.ascontiguousarray(gq[:, 2:])
+    dq = nodal_average((Gop @ q).reshape(ne, 2, 2).transpose(0, 2, 1), t_el, w, n, T)
+    # one node -> triangle -> node smoothing pass: the gradient of a recovered field is noisy on
+    # irregular meshes (disk, 8-30 mm: L_tt error 1.8 % -> 1.3 %, order 0.4 -> 0.7-1.1)
+    dq = nodal_average(dq[t_el].mean(axis=0), t_el, w, n, T)
+    G = np.linalg.norm(gp, axis=1)
+    z = b_node[:, None] * zeta[None, :]
+    if thermal_layers is not None:
+        u, L, gam, extra = thermal_layers(gp, q, dq, wet)
+        mz = manas_zloczower(L, check=False)
+        return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                        q=q, dq=dq, z=z, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total,
+                        layers=lambda: (u, L, mz), **extra)
+    layers = None
+    if st.kinematics:  # on the wet nodes only; zero velocity and L (Mz = 0.5) elsewhere
+        def layers():
+            t0 = time.perf_counter()
+            u, L = layer_kinematics(gp, q, dq, b_node, zeta, tab, nodes=np.flatnonzero(wet))
+            mz = manas_zloczower(L, check=False)  # 0.5 where L = 0
+            if account is not None:
+                account(time.perf_counter() - t0)
+            return u, L, mz
+    gam = np.where(wet, gap_averaged_shear_rate(G, b_node, tab), 0.0)
+    return FillStep(index=k, time=t, dt=dt, fill=f.copy(), filled=full.copy(), wet=wet, pressure=p, grad_p=gp,
+                    q=q, dq=dq, z=z, shear_rate_avg=gam, gate_pressure=p_gate, flow_rate=total, layers=layers)

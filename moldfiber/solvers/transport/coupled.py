@@ -1,0 +1,451 @@
+"""Coupled implicit SUPG transport of A with its kinetics: no splitting error at steady state.
+
+Per layer, the SUPG test function ``N_i + tau u . grad N_i`` is applied to
+the whole residual ``u . grad A - f(A)`` (the time derivative lumped):
+
+    M_i (A_i - A_i^old) / dt + sum_j C_ij A_j = sum_j W_ij f(A_j)
+
+with ``C`` the SUPG convection matrix of :mod:`.supg` and ``W`` the SUPG
+source weights ``W_ij = M_i delta_ij + sum_e |e| tau_e (u_e . grad N_i) / 3``
+(``f`` interpolated with P1 functions). Weighting the source like the
+convection makes the scheme consistent; splitting the source off
+(``M_i f(A_i)`` only) leaves a streamline-diffusion error, and operator
+splitting an O(dt) error at steady state. Measured on the center-gated disk
+(``benchmarks/run_time_vs_error.py``): eigenvalue RMSD 0.023 / 0.0099 /
+0.0048 / 0.0030 at 20 / 40 / 80 / 160 rings (observed order ~1.1, flattening
+at the finest mesh), against 0.026 for Strang splitting at 80 rings; a fully
+lumped source gave 0.044 / 0.025 / 0.014.
+
+The system is solved by nonlinear Gauss-Seidel in the streamwise order
+(upstream nodes first, by descending pressure). Node ``i`` with its
+neighbours frozen is one backward-Euler step of its own kinetics,
+
+    A_i - h_i f(A_i) = B_i,   h_i = W_ii / (M_i/dt + C_ii) <= min(dt, ~h_e/|u|),
+
+solved by Newton's method with a finite-difference 6x6 Jacobian. Backward
+Euler is L-stable: a strain per step ``gamma_dot h_i`` far above 1 (the
+layers next to the walls) drives A to its local steady state without
+sub-steps. A node whose residual is already below ``tol`` is skipped (flow
+stopped, or A steady along its streamline), so the work concentrates at the
+front; Newton stops at the same ``tol`` (stopping at ``tol / 2`` cost 8 %
+more rate evaluations on the 7.6k plate for the same profiles: RMSD against
+tol 1e-5 of 0.0004 / 0.0010 / 0.0013 at pos1..3 either way). Newton works on the trace-1 manifold, keeps each node-layer's
+Jacobian between solves (chord iterations, renewed when the contraction is
+poor) and is damped (backtracking). Should it fail (far from the solution
+at a large ``gamma_dot h_i``, or where the pARD diffusion tensor, defined in
+the principal frame, jumps at repeated eigenvalues and the backward-Euler
+equation has no solution), the node takes the exact flow map of its
+kinetics over ``h_i`` from ``B_i`` (adaptive DOPRI5), continuous in
+``B_i``; such fallbacks are counted. Should that fail too (its step
+limit, ``20000 + 1000 gamma h_i`` steps up to 1e5, where a smooth rate needs
+about ``gamma h_i / 0.05``: a tighter limit of ``1000 + 80 gamma h_i`` made
+pARD + linear closure fail 6 local solves on the small disk of
+``tests/test_transport_stability.py``), 64 backward-Euler sub-steps of ``h_i / 64``; and should those fail,
+the node-layer keeps ``B_i`` (advection only) and is counted as failed. Next to such jumps (and at the
+singular corners of recovered velocity gradients) a few node-layers can
+oscillate between sweeps; after ``max_visits`` solves in a step a node-layer
+keeps its last value, and the step's sweeps finish on the others.
+"""
+
+import numpy as np
+
+from moldfiber.jit import jit, pjit, prange
+from moldfiber.physics.kernels import NWORK, rate_point
+from moldfiber.solvers.ode import _A as _DP_A
+from moldfiber.solvers.ode import _E as _DP_E
+from moldfiber.physics.tensors import VOIGT, realize_point
+
+_I6 = np.array([i for i, _ in VOIGT])
+_J6 = np.array([j for _, j in VOIGT])
+
+# per-layer counters of _coupled_gauss_seidel
+ST_SWEEPS, ST_UPDATES, ST_SKIPS, ST_NEWTON, ST_RATES, ST_FALLBACK, ST_FAILED, ST_PROJ, ST_JAC, ST_FROZEN = range(10)
+N_STATS = 10
+
+
+@jit
+def pack_layer_major(A, A6):
+    """``A`` (N, K, 3, 3) into the layer-major Voigt array ``A6`` (K, N, 6).
+
+    Serial: a copy this light gains nothing from threads (and waits for them on a busy machine).
+    """
+    n, n_layers = A.shape[0], A.shape[1]
+    for k in range(n_layers):
+        for i in range(n):
+            for c in range(6):
+                A6[k, i, c] = A[i, k, _I6[c], _J6[c]]
+
+
+@jit
+def unpack_layer_major(A6, A):
+    """The layer-major Voigt array ``A6`` (K, N, 6) into ``A`` (N, K, 3, 3), symmetric (serial)."""
+    n, n_layers = A.shape[0], A.shape[1]
+    for i in range(n):
+        for k in range(n_layers):
+            for c in range(6):
+                A[i, k, _I6[c], _J6[c]] = A6[k, i, c]
+                A[i, k, _J6[c], _I6[c]] = A6[k, i, c]
+
+
+@pjit
+def refresh_gradients(L, L_prev, l_tol, fresh, Lk):
+    """Where L changed by more than ``l_tol`` (relative, max norm) or ``fresh`` is set: ``L_prev <- L``.
+
+    ``L``, ``L_prev`` (N, K, 3, 3); ``fresh`` (K, N) bool, in: forced, out: refreshed;
+    ``Lk`` (K, N, 3, 3) receives ``L_prev`` layer-major (the gradients the rates belong to).
+    """
+    n, n_layers = L.shape[0], L.shape[1]
+    for k in prange(n_layers):
+        for i in range(n):
+            dmax = 0.0
+            lmax = 0.0
+            for a in range(3):
+                for b in range(3):
+                    dmax = max(dmax, abs(L[i, k, a, b] - L_prev[i, k, a, b]))
+                    lmax = max(lmax, abs(L[i, k, a, b]))
+            if fresh[k, i] or dmax > l_tol * lmax:
+                fresh[k, i] = True
+                for a in range(3):
+                    for b in range(3):
+                        L_prev[i, k, a, b] = L[i, k, a, b]
+            for a in range(3):
+                for b in range(3):
+                    Lk[k, i, a, b] = L_prev[i, k, a, b]
+
+
+@jit
+def _rate6(x, L, P, closure, flowdep, a, r, wk, lam, R, out6):
+    """Rate of the Voigt vector ``x`` (6,) into ``out6`` (6,); ``a``, ``r`` (3, 3) scratch."""
+    for c in range(6):
+        a[_I6[c], _J6[c]] = x[c]
+        a[_J6[c], _I6[c]] = x[c]
+    rate_point(a, L, P, closure, flowdep, r, wk, lam, R)
+    for c in range(6):
+        out6[c] = r[_I6[c], _J6[c]]
+
+
+@jit
+def _solve(M, b, n):
+    """Solve ``M[:n, :n] x = b[:n]`` in place (``b`` receives x), Gaussian elimination with pivoting.
+
+    Returns False if ``M`` is singular.
+    """
+    for col in range(n):
+        piv = col
+        big = abs(M[col, col])
+        for r in range(col + 1, n):
+            if abs(M[r, col]) > big:
+                big = abs(M[r, col])
+                piv = r
+        if big == 0.0 or not np.isfinite(big):
+            return False
+        if piv != col:
+            for c in range(n):
+                t = M[col, c]
+                M[col, c] = M[piv, c]
+                M[piv, c] = t
+            t = b[col]
+            b[col] = b[piv]
+            b[piv] = t
+        for r in range(col + 1, n):
+            f = M[r, col] / M[col, col]
+            if f != 0.0:
+                for c in range(col, n):
+                    M[r, c] -= f * M[col, c]
+                b[r] -= f * b[col]
+    for r in range(n - 1, -1, -1):
+        s = b[r]
+        for c in range(r + 1, n):
+            s -= M[r, c] * b[c]
+        b[r] = s / M[r, r]
+    return True
+
+
+# Newton works on the trace-1 manifold: unknowns A00, A11, A12, A02, A01 (Voigt 0, 1, 3, 4, 5),
+# A22 = 1 - A00 - A11; the trace equation holds by itself (f is traceless on it)
+_FREE = np.array([0, 1, 3, 4, 5])
+
+
+@jit
+def _residual(x, fx, B, h):
+    """max |x - h f(x) - B| over the Voigt components."""
+    rmax = 0.0
+    for c in range(6):
+        v = abs(x[c] - h * fx[c] - B[c])
+        if not v <= rmax:  # NaN propagates
+            rmax = v
+    return rmax
+
+
+@jit
+def _jacobian(x, fx, h, L, P, closure, flowdep, work, Jf, stats):
+    """Forward-difference ``df/dx`` (5x5) on the trace-1 manifold at ``x`` into ``Jf``."""
+    a, r, wk, lam, R, xp, fp = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    eps = 1e-7
+    for qc in range(5):
+        c = _FREE[qc]
+        for m in range(6):
+            xp[m] = x[m]
+        xp[c] += eps
+        if c < 2:
+            xp[2] -= eps
+        _rate6(xp, L, P, closure, flowdep, a, r, wk, lam, R, fp)
+        for q in range(5):
+            Jf[q, qc] = (fp[_FREE[q]] - fx[_FREE[q]]) / eps
+    stats[ST_RATES] += 5
+    stats[ST_JAC] += 1
+
+
+@jit
+def _backward_euler(x, fx, B, h, L, P, closure, flowdep, tol, max_newton, work, Jf, jac_ok, stats):
+    """Damped chord-Newton on ``x - h f(x) = B`` from ``x`` (6,), ``fx = f(x)``; both updated in place.
+
+    ``Jf`` (5, 5) is ``df/dx`` on the trace-1 manifold, reused from an earlier
+    solve when ``jac_ok`` and recomputed (forward differences) when the
+    iteration contracts poorly. A step that does not reduce the residual is
+    halved (down to 1/64). Returns (converged, jacobian valid).
+    """
+    a, r, wk, lam, R, xp, fp, res, J = work
+    rmax = _residual(x, fx, B, h)
+    fresh = False
+    for it in range(max_newton):
+        if rmax < tol:
+            return True, jac_ok
+        if not np.isfinite(rmax):
+            return False, False
+        if not jac_ok:
+            _jacobian(x, fx, h, L, P, closure, flowdep, work, Jf, stats)
+            jac_ok = True
+            fresh = True
+        for q in range(5):
+            res[q] = -(x[_FREE[q]] - h * fx[_FREE[q]] - B[_FREE[q]])
+            for qc in range(5):
+                J[q, qc] = (1.0 if q == qc else 0.0) - h * Jf[q, qc]
+        stats[ST_NEWTON] += 1
+        if not _solve(J, res, 5):
+            if fresh:
+                return False, False
+            jac_ok = False
+            continue
+        lam_step = 1.0
+        rn = rmax
+        for ls in range(7):
+            for q in range(5):
+                xp[_FREE[q]] = x[_FREE[q]] + lam_step * res[q]
+            xp[2] = 1.0 - xp[0] - xp[1]
+            _rate6(xp, L, P, closure, flowdep, a, r, wk, lam, R, fp)
+            stats[ST_RATES] += 1
+            rn = _residual(xp, fp, B, h)
+            if rn < (1.0 - 1e-4 * lam_step) * rmax or not fresh:
+                break
+            lam_step *= 0.5
+        if not rn < rmax:       # no descent: a stale Jacobian is renewed, a fresh one has failed
+            if fresh:
+                return False, True
+            jac_ok = False
+            continue
+        for m in range(6):
+            x[m] = xp[m]
+            fx[m] = fp[m]
+        if rn > 0.25 * rmax and not fresh:   # slow contraction: renew the Jacobian next iteration
+            jac_ok = False
+        rmax = rn
+    return rmax < tol, jac_ok
+
+
+@jit
+def _flow_map(x, fx, h, L, P, closure, flowdep, work, kst, y, stats):
+    """Integrate ``dx/dt = f(x)`` over ``h`` from ``x`` (adaptive DOPRI5, rtol 1e-6); x, fx in place."""
+    a, r, wk, lam, R = work[0], work[1], work[2], work[3], work[4]
+    t = 0.0
+    lmax = 0.0
+    for i in range(3):
+        for j in range(3):
+            lmax = max(lmax, abs(L[i, j]))
+    dt = min(h, 0.05 / lmax) if lmax > 0.0 else h
+    # a smooth rate needs about strain / 0.05 steps; far more means the step size chatters at a jump
+    # of the rate (the pARD diffusion at repeated eigenvalues): give up, the caller sub-steps
+    n_max = min(100000, 20000 + int(1000.0 * lmax * h))
+    for m in range(6):
+        kst[0, m] = fx[m]
+    for n_step in range(n_max):
+        if t >= h:
+            break
+        if t + dt >= h:
+            dt = h - t
+        for s in range(1, 7):
+            for m in range(6):
+                v = x[m]
+                for q in range(s):
+                    v += dt * _DP_A[s, q] * kst[q, m]
+                y[m] = v
+            _rate6(y, L, P, closure, flowdep, a, r, wk, lam, R, kst[s])
+        stats[ST_RATES] += 6
+        err = 0.0
+        for m in range(6):
+            e = 0.0
+            for q in range(7):
+                e += _DP_E[q] * kst[q, m]
+            v = abs(dt * e) / (1e-8 + 1e-6 * max(abs(x[m]), abs(y[m])))
+            if not v <= err:
+                err = v
+        if not np.isfinite(err):
+            err = 1e10
+        if err <= 1.0:
+            t = h if dt >= h - t else t + dt
+            for m in range(6):
+                x[m] = y[m]
+                kst[0, m] = kst[6, m]
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+        else:
+            fac = max(0.1, 0.9 * err ** -0.2)
+        dt *= fac
+    for m in range(6):
+        fx[m] = kst[0, m]
+    return t >= h
+
+
+@jit
+def _realize6(x, fx, L, P, closure, flowdep, tol_real, work, stats):
+    """Trace renormalisation and realizability projection of the Voigt vector ``x``; updates ``fx``."""
+    a, r, wk, lam, R = work[0], work[1], work[2], work[3], work[4]
+    for c in range(6):
+        a[_I6[c], _J6[c]] = x[c]
+        a[_J6[c], _I6[c]] = x[c]
+    proj = realize_point(a, tol_real, lam, R, wk[0])
+    for c in range(6):
+        x[c] = a[_I6[c], _J6[c]]
+    if proj:
+        stats[ST_PROJ] += 1
+        _rate6(x, L, P, closure, flowdep, a, r, wk, lam, R, fx)
+        stats[ST_RATES] += 1
+
+
+@pjit
+def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh, order, A_old, L, P,
+                         closure, flowdep, A, F, Jst, jac_ok, tol, max_sweeps, max_newton, max_visits, tol_real, stats,
+                         change):
+    """Nonlinear streamwise Gauss-Seidel on the coupled system, per layer (parallel over layers).
+
+    Layer-major arrays (contiguous per layer): ``A`` (K, N, 6) Voigt, in:
+    initial guess, out: solution; ``F`` (K, N, 6)
+    the rates ``f(A, L)``, valid on entry where ``fresh`` is False (they
+    are recomputed where ``fresh`` is True, e.g. where L changed) and kept
+    consistent with ``A``. ``A_old`` (K, N, 6) the previous step, ``L`` (K, N, 3, 3). ``Jst``
+    (K, N, 5, 5) and ``jac_ok`` (K, N) keep each node-layer's kinetics
+    Jacobian between solves (and steps). A node-layer solved ``max_visits``
+    times in one call keeps its last value (counted in ``ST_FROZEN``).
+    ``stats[k]`` receives the counters ``ST_*``; ``stats[k, ST_SWEEPS]``
+    is -1 if the sweeps did not converge below ``tol``. ``change`` (K, N)
+    receives each node-layer's largest update in the last sweep. ``solve_row`` (K, N):
+    the node-layers solved (the others keep ``A``).
+    """
+    n_layers = A.shape[0]
+    n = order.shape[0]
+    half = (n_layers + 1) // 2
+    for p_layer in prange(n_layers):
+        # even layers first, then odd: the static chunks of prange then mix core and wall layers
+        # (the core costs ~1.6x a wall layer; contiguous chunks left one thread 1.3x the work)
+        k = 2 * p_layer if p_layer < half else 2 * (p_layer - half) + 1
+        a = np.empty((3, 3))
+        r = np.empty((3, 3))
+        wk = np.empty((NWORK, 3, 3))
+        lam = np.zeros(3)
+        R = np.zeros((3, 3))
+        xp = np.empty(6)
+        fp = np.empty(6)
+        res = np.empty(6)
+        J = np.empty((6, 6))
+        work = (a, r, wk, lam, R, xp, fp, res, J)
+        x = np.empty(6)
+        fx = np.empty(6)
+        B = np.empty(6)
+        x0 = np.empty(6)
+        kst = np.empty((7, 6))
+        st = np.zeros(N_STATS, dtype=np.int64)   # local counters (no false sharing between threads)
+        for i in range(A.shape[1]):
+            if fresh[k, i]:
+                for c in range(6):
+                    x[c] = A[k, i, c]
+                _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                for c in range(6):
+                    F[k, i, c] = fx[c]
+                st[ST_RATES] += 1
+        st[ST_SWEEPS] = -1
+        dirty = np.ones(A.shape[1], dtype=np.bool_)
+        visits = np.zeros(A.shape[1], dtype=np.int64)
+        for sweep in range(max_sweeps):
+            dmax = 0.0
+            for q in range(n):
+                i = order[q]
+                if not dirty[i]:
+                    continue
+                dirty[i] = False
+                change[k, i] = 0.0
+                if not solve_row[k, i]:
+                    continue
+                d = mass[i] / dt + C[k, diag[i]]
+                h = W[k, diag[i]] / d
+                for c in range(6):
+                    B[c] = mass[i] / dt * A_old[k, i, c]
+                for p in range(indptr[i], indptr[i + 1]):
+                    j = indices[p]
+                    if j != i:
+                        cp = C[k, p]
+                        wp = W[k, p]
+                        for c in range(6):
+                            B[c] += wp * F[k, j, c] - cp * A[k, j, c]
+                rmax = 0.0
+                for c in range(6):
+                    B[c] /= d
+                    x[c] = A[k, i, c]
+                    fx[c] = F[k, i, c]
+                    rmax = max(rmax, abs(x[c] - h * fx[c] - B[c]))
+                if rmax < tol:
+                    st[ST_SKIPS] += 1
+                    continue
+                visits[i] += 1
+                if visits[i] > max_visits:  # oscillates (see the module notes): keep the last value
+                    st[ST_FROZEN] += 1
+                    continue
+                st[ST_UPDATES] += 1
+                ok, jok = _backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, work,
+                                          Jst[k, i], jac_ok[k, i], st)
+                jac_ok[k, i] = jok
+                if not ok:  # the exact flow map of the kinetics over h from B
+                    st[ST_FALLBACK] += 1
+                    jac_ok[k, i] = False
+                    for c in range(6):
+                        x[c] = B[c]
+                    _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                    if not _flow_map(x, fx, h, L[k, i], P, closure, flowdep, work, kst, x0, st):
+                        # last resort: 64 backward-Euler sub-steps from B (L-stable, fresh Jacobians)
+                        for c in range(6):
+                            x[c] = B[c]
+                        _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                        ok = True
+                        for sub in range(64):
+                            for c in range(6):
+                                x0[c] = x[c]
+                            good, _ = _backward_euler(x, fx, x0, h / 64.0, L[k, i], P, closure, flowdep,
+                                                      tol, max_newton, work, Jst[k, i], False, st)
+                            ok = ok and good
+                        if not ok:  # keep the advected value B (realizable after _realize6), counted
+                            st[ST_FAILED] += 1
+                            for c in range(6):
+                                x[c] = B[c]
+                            _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                _realize6(x, fx, L[k, i], P, closure, flowdep, tol_real, work, st)
+                for c in range(6):
+                    change[k, i] = max(change[k, i], abs(x[c] - A[k, i, c]))
+                    A[k, i, c] = x[c]
+                    F[k, i, c] = fx[c]
+                dmax = max(dmax, change[k, i])
+                if change[k, i] >= tol:  # the neighbours see a new value: visit them again
+                    for p in range(indptr[i], indptr[i + 1]):
+                        dirty[indices[p]] = True
+            if dmax < tol:
+                st[ST_SWEEPS] = sweep + 1
+                break
+        for m in range(N_STATS):
+            stats[k, m] = st[m]

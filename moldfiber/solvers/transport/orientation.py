@@ -1,0 +1,337 @@
+"""Transport of the orientation tensor through a filling cavity, layer by layer.
+
+On each gap-wise layer ``dA/dt + u(z_k) . grad A = f(A, L(z_k))``. Two
+couplings of advection and kinetics:
+
+* ``coupling="implicit"`` (default, :mod:`.coupled`): one backward-Euler
+  SUPG system with the source weighted like the convection, solved by
+  nonlinear streamwise Gauss-Seidel with a local Newton solve per node-layer.
+  No splitting error: a steady field is the discrete steady state of the PDE.
+* ``coupling="split"``: Strang splitting, SUPG advection half steps around a
+  kinetics step in which every active node-layer takes its own adaptive
+  DOPRI5 steps (sub-stepping where ``gamma_dot dt`` is large); a node-layer
+  whose rate would change A by less than ``steady_tol`` over the step takes
+  one Euler step instead. Its error at steady state is O(dt).
+
+Only filled nodes are active; a newly filled node starts from the value of
+its upstream filled neighbours (weighted by how directly the flow comes from
+them), a gate node holds the inlet orientation.
+"""
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from moldfiber.physics.kinetics import resolve
+from moldfiber.solvers.ode import _dopri_field
+from moldfiber.physics.tensors import check_orientation_tensor, realize_field
+from moldfiber.solvers.transport import coupled as cp
+from moldfiber.solvers.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
+
+
+@dataclass
+class TransportStats:
+    """Counters of what the transport did and skipped, and where the time went (s)."""
+
+    steps: int = 0
+    node_layer_steps: int = 0
+    updates: int = 0
+    skipped_steady: int = 0
+    newton_iterations: int = 0
+    jacobians: int = 0
+    frozen: int = 0
+    failed_solves: int = 0
+    rate_evaluations: int = 0
+    fallbacks: int = 0
+    sweeps_max: int = 0
+    unconverged_steps: int = 0
+    unconverged_change_max: float = 0.0
+    time_solve_s: float = 0.0
+    advection_substeps: int = 0
+    advection_sweeps_max: int = 0
+    kinetics_points: int = 0
+    kinetics_steady_points: int = 0
+    kinetics_dopri_steps: int = 0
+    projections: int = 0
+    tiny_steps_skipped: int = 0
+    time_advection_s: float = 0.0
+    time_kinetics_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self):
+        d = {k: v for k, v in self.__dict__.items() if k != "extra"}
+        d.update(self.extra)
+        return d
+
+
+def check_realizable(A, *, name="A", tol=1e-6):
+    """:func:`check_orientation_tensor` plus realizability: eigenvalues >= -``tol`` (a fiber distribution)."""
+    A = check_orientation_tensor(A, name=name, tol=tol)
+    lam = np.linalg.eigvalsh(A).min()
+    if lam < -tol:
+        raise ValueError(f"{name} is not realizable: smallest eigenvalue {lam:.4g} < 0 (no fiber distribution "
+                         "has this orientation tensor)")
+    return A
+
+
+class OrientationTransport:
+    """Orientation field ``A`` (N, K, 3, 3) on a P1 triangle mesh with K gap-wise layers.
+
+    Parameters
+    ----------
+    points : (N, 2) or (2, N) node coordinates, m.  triangles : (E, 3) or (3, E).
+    n_layers : int
+    model, closure, params : an orientation model of the registry.
+    inlet : (3, 3) orientation at the gate (default isotropic); must be realizable.
+    coupling : ``"implicit"`` (coupled backward-Euler SUPG, :mod:`.coupled`) or ``"split"`` (Strang).
+    tol : largest change of A per Gauss-Seidel update at convergence (implicit coupling); the
+        stopping error accumulates along streamlines, at most about ``tol`` per node (less where
+        the kinetics relax it). Default 1e-4: on the 21k-node plate it moves the profiles by an
+        eigenvalue RMSD of 0.0006 / 0.0015 / 0.0026 (pos1..3) against tol 1e-5 for 45 % fewer
+        rate evaluations, below the mesh error there (0.006 between 7.6k and 21k nodes); 3e-5:
+        0.0012 at pos3, 24 % fewer.
+    max_sweeps, max_newton, max_visits : limits of the sweeps, of Newton per solve, and of the
+        solves of one node-layer per step (after which it keeps its last value).
+    stiff_lumping : lump the SUPG source coupling of elements with a large strain per transit time.
+    l_tol : relative change of L (max norm) below which a node-layer's rate is reused. Default
+        1e-2: on the 21k plate it moves the profiles by 0.0006 / 0.0004 / 0.0012 (pos1..3)
+        against 1e-3 and saves 8 % of the rate evaluations (most of the flow field changes a
+        little every step as the front advances).
+    rtol, atol : tolerances of the kinetics integrator (split coupling).
+    steady_tol : change of A below which a node-layer skips the integrator (split coupling).
+    scheme, theta, cfl : advection of the split coupling (implicit theta-scheme or explicit SSP-RK3).
+    """
+
+    SCHEMES = ("implicit", "explicit")
+    COUPLINGS = ("implicit", "split")
+
+    def __init__(self, points, triangles, n_layers, *, model="flow_dependent", closure="ibof",
+                 params=None, inlet=None, rtol=1e-6, atol=1e-8, steady_tol=1e-8, cfl=0.5,
+                 realizability_tol=1e-10, scheme="implicit", theta=1.0, coupling="implicit", tol=1e-4,
+                 max_sweeps=30, max_newton=12, stiff_lumping=True, l_tol=1e-2, max_visits=8):
+        if scheme not in self.SCHEMES:
+            raise ValueError(f"unknown advection scheme {scheme!r}; valid schemes: {', '.join(self.SCHEMES)}")
+        if coupling not in self.COUPLINGS:
+            raise ValueError(f"unknown coupling {coupling!r}; valid couplings: {', '.join(self.COUPLINGS)}")
+        self.coupling = coupling
+        self.stiff_lumping = bool(stiff_lumping)
+        self.l_tol = float(l_tol)
+        self.max_visits = int(max_visits)
+        self.tol, self.max_sweeps, self.max_newton = float(tol), int(max_sweeps), int(max_newton)
+        self.scheme = scheme
+        self.theta = theta
+        self.geom = P1Geometry.from_arrays(points, triangles)
+        self._grad_max = float(np.abs(self.geom.grad).max())   # 1/m: the Courant bound of _negligible
+        self.pattern = CSRPattern.from_triangles(self.geom.tri, self.geom.n_nodes)
+        self.kin = resolve(model, closure, **(params or {}))
+        inlet = np.eye(3) / 3.0 if inlet is None else inlet
+        self.inlet = check_realizable(inlet, name="inlet orientation")
+        self.n_layers = int(n_layers)
+        N = self.geom.n_nodes
+        self.A = np.broadcast_to(self.inlet, (N, self.n_layers, 3, 3)).copy()
+        self.filled = np.zeros(N, dtype=bool)
+        self.rtol, self.atol, self.steady_tol, self.cfl = rtol, atol, steady_tol, cfl
+        self.realizability_tol = realizability_tol
+        self.stats = TransportStats()
+        e = self.geom.tri[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        self._edges = np.concatenate([e, e[:, ::-1]])  # directed: (i, j), j a neighbour of i
+        p = np.asarray(points, dtype=float)
+        self._x = p.T.copy() if p.shape[0] == 2 and p.shape[1] != 2 else p.copy()
+        self._F = np.zeros((self.n_layers, N, 6))      # rates f(A, L) of the coupled solver (layer-major)
+        self._J = np.zeros((self.n_layers, N, 5, 5))   # and their Jacobians, kept between steps
+        self._J_ok = np.zeros((self.n_layers, N), dtype=bool)
+        self._L_prev = None
+
+    def _initialize_new(self, new, u, gate):
+        """Newly filled nodes take the upstream-weighted mean of their filled neighbours."""
+        i, j = self._edges[:, 0], self._edges[:, 1]
+        sel = new[i] & self.filled[j]
+        i, j = i[sel], j[sel]
+        if i.size:
+            d = self._x[i] - self._x[j]                               # from neighbour j to node i
+            w = np.maximum(np.einsum("ed,ekd->ek", d, u[i]), 0.0)     # flow from j towards i
+            w /= np.linalg.norm(d, axis=1)[:, None] ** 2
+            w += 1e-12 * (w.sum(axis=1, keepdims=True) == 0)          # no upstream: plain mean
+            acc = np.zeros((self.geom.n_nodes, self.n_layers, 3, 3))
+            wsum = np.zeros((self.geom.n_nodes, self.n_layers))
+            np.add.at(acc, i, w[:, :, None, None] * self.A[j])
+            np.add.at(wsum, i, w)
+            got = new & (wsum.min(axis=1) > 0)
+            self.A[got] = acc[got] / wsum[got][:, :, None, None]
+        if gate is not None:
+            self.A[gate] = self.inlet
+
+    def _kinetics(self, dt, L, nodes):
+        t0 = time.perf_counter()
+        K = self.n_layers
+        A = np.ascontiguousarray(self.A[nodes].reshape(-1, 3, 3))
+        Lf = np.ascontiguousarray(L[nodes].reshape(-1, 3, 3), dtype=float)
+        out = np.empty_like(A)
+        stats = np.zeros((A.shape[0], 5), dtype=np.int64)
+        if A.shape[0]:
+            _dopri_field(A, Lf, self.kin.P, self.kin.closure, self.kin.flowdep, float(dt), self.rtol,
+                         self.atol, self.realizability_tol, 1_000_000, self.steady_tol, out, stats)
+        if stats[:, 3].any():
+            raise RuntimeError(f"orientation kinetics: {int(stats[:, 3].sum())} node-layer(s) did not "
+                               "reach the end of the step")
+        self.A[nodes] = out.reshape(-1, K, 3, 3)
+        s = self.stats
+        s.kinetics_points += A.shape[0]
+        s.kinetics_steady_points += int(stats[:, 4].sum())
+        s.kinetics_dopri_steps += int(stats[:, 0].sum())
+        s.projections += int(stats[:, 2].sum())
+        s.time_kinetics_s += time.perf_counter() - t0
+
+    def _advect(self, dt, u, elem_active, node_active, gate, order):
+        t0 = time.perf_counter()
+        if self.scheme == "implicit":
+            self.A, sweeps = advect_implicit(self.geom, self.pattern, self.A, u, dt, elem_active=elem_active,
+                                             node_active=node_active, order=order, fixed=gate,
+                                             fixed_value=self.inlet, theta=self.theta)
+            self.stats.advection_sweeps_max = max(self.stats.advection_sweeps_max, sweeps)
+            n_sub = 1
+        else:
+            self.A, n_sub = advect(self.geom, self.A, u, dt, elem_active=elem_active,
+                                   node_active=node_active, fixed=gate, fixed_value=self.inlet, cfl=self.cfl)
+        counts = np.zeros(self.geom.n_nodes * self.n_layers, dtype=np.int64)
+        flat = self.A.reshape(-1, 3, 3)
+        realize_field(flat, self.realizability_tol, counts)
+        self.stats.projections += int(counts.sum())
+        self.stats.advection_substeps += n_sub
+        self.stats.time_advection_s += time.perf_counter() - t0
+
+    def prepare(self, u, L, filled, gate=None, potential=None, frozen=None):
+        """The parts of a coupled step that depend only on its inputs, not on the state of A.
+
+        The SUPG matrices of every layer, the lumped mass, the node-layers to
+        solve (not the frozen ones, ``frozen`` (N, K) bool, thermal fills) and
+        the sweep order; pass the result to :meth:`step` as ``prepared``.
+        The pipelined orientation run (:mod:`.run`) builds them in the fill's
+        thread while the previous step is still being solved. ``filled`` must
+        contain every node filled so far (a fill's filled set only grows).
+        """
+        g, pat = self.geom, self.pattern
+        filled = np.asarray(filled, dtype=bool) | self.filled
+        elem_active = filled[g.tri].all(axis=1)
+        mass = g.lumped_mass(elem_active)
+        solve_row = filled & (mass > 0)
+        if gate is not None and len(gate):
+            solve_row[gate] = False
+        u = np.ascontiguousarray(np.asarray(u)[..., :2], dtype=float)
+        L = np.ascontiguousarray(L, dtype=float)
+        K = self.n_layers
+        # per layer: frozen node-layers (thermal fills) are not solved and keep A
+        solve_row = np.broadcast_to(solve_row, (K, solve_row.size)).copy()
+        if frozen is not None:
+            solve_row &= ~np.asarray(frozen, dtype=bool).T
+        C = np.empty((K, pat.indices.size))
+        W = np.empty_like(C)
+        assemble_supg_cw(g.tri, g.grad, g.area, elem_active, pat.elem_pos, u, L, self.stiff_lumping, C, W)
+        order = np.arange(g.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
+        return dict(filled=filled, mass=mass, solve_row=solve_row, L=L, C=C, W=W,
+                    order=np.asarray(order, dtype=np.int64))
+
+    def _coupled(self, dt, prep, new, gate):
+        """One backward-Euler step of the coupled SUPG system (see :mod:`.coupled`)."""
+        t0 = time.perf_counter()
+        g, pat = self.geom, self.pattern
+        mass, solve_row, L, C, W, order = (prep[k] for k in ("mass", "solve_row", "L", "C", "W", "order"))
+        K = self.n_layers
+        A6 = np.empty((K, g.n_nodes, 6))                   # layer-major Voigt
+        cp.pack_layer_major(self.A, A6)
+        A_old = A6.copy()
+        fresh = np.zeros((K, g.n_nodes), dtype=bool)   # rates to re-evaluate (layer-major)
+        if self._L_prev is None:
+            fresh[:] = True
+            self._L_prev = np.empty_like(L)
+        fresh[:, new] = True
+        if gate is not None and len(gate):
+            fresh[:, gate] = True
+        Lk = np.empty((K, g.n_nodes, 3, 3))                # the gradients the rates F belong to
+        cp.refresh_gradients(L, self._L_prev, self.l_tol, fresh, Lk)
+        stats = np.zeros((K, cp.N_STATS), dtype=np.int64)
+        change = np.zeros((K, g.n_nodes))
+        cp.coupled_gauss_seidel(pat.indptr, pat.indices, pat.diag, C, W, mass, float(dt), solve_row,
+                                fresh, order, A_old, Lk, self.kin.P, self.kin.closure,
+                                self.kin.flowdep, A6, self._F, self._J, self._J_ok, self.tol, self.max_sweeps,
+                                self.max_newton, self.max_visits, self.realizability_tol, stats, change)
+        self.last_change = change.T
+        cp.unpack_layer_major(A6, self.A)
+        s = self.stats
+        s.node_layer_steps += int(solve_row.sum())
+        s.updates += int(stats[:, cp.ST_UPDATES].sum())
+        s.skipped_steady += int(stats[:, cp.ST_SKIPS].sum())
+        s.newton_iterations += int(stats[:, cp.ST_NEWTON].sum())
+        s.jacobians += int(stats[:, cp.ST_JAC].sum())
+        s.rate_evaluations += int(stats[:, cp.ST_RATES].sum())
+        s.fallbacks += int(stats[:, cp.ST_FALLBACK].sum())
+        s.frozen += int(stats[:, cp.ST_FROZEN].sum())
+        s.projections += int(stats[:, cp.ST_PROJ].sum())
+        s.sweeps_max = max(s.sweeps_max, int(stats[:, cp.ST_SWEEPS].max()))
+        s.time_solve_s += time.perf_counter() - t0
+        if stats[:, cp.ST_FAILED].any():
+            if not s.failed_solves:
+                warnings.warn(f"orientation transport: the local kinetics solve failed at "
+                              f"{int(stats[:, cp.ST_FAILED].sum())} node-layer(s) at step {s.steps}; they keep "
+                              "their advected value. Further failures are counted (failed_solves), not warned about",
+                              RuntimeWarning, stacklevel=3)
+            s.failed_solves += int(stats[:, cp.ST_FAILED].sum())
+        if np.any(stats[:, cp.ST_SWEEPS] < 0):
+            s.unconverged_steps += 1
+            s.unconverged_change_max = max(s.unconverged_change_max, float(self.last_change.max()))
+            if s.unconverged_steps == 1:
+                warnings.warn(f"orientation transport: Gauss-Seidel did not reach tol = {self.tol:g} in "
+                              f"{self.max_sweeps} sweeps at step {s.steps} (largest change in the last sweep "
+                              f"{self.last_change.max():.2e}); continuing with the last iterate. Further "
+                              "cases are counted in the stats (unconverged_steps), not warned about",
+                              RuntimeWarning, stacklevel=3)
+
+    def _negligible(self, dt, u, L):
+        """A step too short to change A: strain ``dt max|L|`` and Courant number ``dt max|u| max|grad N|``
+        below ``1e-6 tol`` (a step of round-off length, as fills ended with before the fill loop
+        stopped at a round-off remainder, costs as many rate evaluations as checking every node's
+        residual: 0.13M on the 21k thermal plate)."""
+        if dt <= 0.0:
+            return True
+        bound = max(float(np.abs(L).max(initial=0.0)), float(np.abs(u).max(initial=0.0)) * self._grad_max)
+        return dt * bound < 1e-6 * self.tol
+
+    def step(self, dt, u, L, filled, gate=None, potential=None, frozen=None, prepared=None):
+        """Advance over ``dt`` (s) with layer velocities ``u`` (N, K, 2) m/s and gradients ``L`` (N, K, 3, 3) 1/s.
+
+        ``filled`` (N,) bool is the filled region at the end of the step;
+        ``gate`` the node indices held at the inlet orientation; ``potential``
+        (N,) a field that decreases along the flow (the pressure), which
+        orders the implicit solver's sweeps (default: node order); ``frozen``
+        (N, K) bool node-layers that keep their A (implicit coupling: not solved).
+        ``prepared``: :meth:`prepare` of the same inputs, made beforehand (coupled solver).
+        """
+        filled = np.asarray(filled, dtype=bool)
+        u = np.asarray(u)[..., :2]
+        new = filled & ~self.filled
+        if new.any():
+            self._initialize_new(new, u, gate)
+        self.filled |= filled
+        if dt < 1e-6 and self._negligible(dt, u, L):
+            self.stats.steps += 1
+            self.stats.tiny_steps_skipped += 1
+            return
+        if self.coupling == "implicit":
+            prep = self.prepare(u, L, filled, gate, potential, frozen) if prepared is None else prepared
+            if not np.array_equal(prep["filled"], self.filled):
+                raise ValueError("prepared step: its filled set is not the transport's (prepare() it "
+                                 "after the previous step's filled nodes, with every node filled so far)")
+            self._coupled(dt, prep, new, gate)
+            self.stats.steps += 1
+            return
+        order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
+        elem_active = self.filled[self.geom.tri].all(axis=1)
+        nodes = np.flatnonzero(self.filled)
+        # Strang splitting: advection half steps around the kinetics
+        self._advect(0.5 * dt, u, elem_active, self.filled, gate, order)
+        self._kinetics(dt, L, nodes)
+        self._advect(0.5 * dt, u, elem_active, self.filled, gate, order)
+        self.stats.steps += 1
