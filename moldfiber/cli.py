@@ -46,48 +46,11 @@ def _workflow(args) -> int:
 
 def _run(args) -> int:
     from moldfiber.pipeline.case import run_case
+    from moldfiber.pipeline.summary import digest
 
-    s = run_case(args.case, args.out, progress=not args.no_progress)
-    print(_digest(s, args.out))
+    s = run_case(args.case, args.out, progress=not args.no_progress, overwrite=args.overwrite)
+    print(digest(s, args.out))
     return 0
-
-
-def _digest(s, out) -> str:
-    """A few lines of results for the console; everything else is in summary.json."""
-    if s.get("solver", "hele_shaw") != "hele_shaw":
-        from moldfiber.pipeline.stokes import digest
-
-        return digest(s, out)
-    fill = "short shot" if s["short_shot"] else f"filled in {s['fill_time_s']:.4g} s"
-    lines = [f"{fill} ({100 * s['filled_fraction']:.1f} %), max gate pressure {s['max_pressure_Pa'] / 1e6:.2f} MPa, "
-             f"{s['n_nodes']} nodes x {s['n_layers']} layers, {s['n_steps']} steps"]
-    if s.get("unfilled_regions"):
-        lines.append(f"unfilled regions: {', '.join(s['unfilled_regions'])}")
-    w = s["weld_lines"]
-    if w["weld_nodes"] or w["meld_nodes"]:
-        lines.append(f"weld lines at {w['weld_nodes']} nodes, meld lines at {w['meld_nodes']} "
-                     f"(smallest meeting angle {w['min_meeting_angle_deg']:.0f} deg)")
-    if "thermal" in s:
-        eb = s["thermal"]["energy_balance_fill"]
-        lines.append(f"thermal fill: heat to the mold {eb['wall_J']:.4g} J, viscous dissipation "
-                     f"{eb['dissipation_J']:.4g} J, energy balance residual {eb['relative_residual']:.1e}")
-        pk = s["packing"]
-        if isinstance(pk, dict):
-            lines.append(f"packing: {pk['n_steps']} steps, {pk['end_reason']}; mass {pk['mass0_kg'] * 1e3:.3g} "
-                         f"-> {pk['mass_kg'][-1] * 1e3:.3g} g, volumetric shrinkage "
-                         f"{100 * pk['volumetric_shrinkage']:.1f} %")
-    t = s["time_split_s"]
-    lines.append(f"wall time {t['total']:.1f} s: flow {t['flow']:.1f}, kinematics {t['kinematics']:.1f}, "
-                 f"orientation {t['orientation']:.1f}, orientation output {t['orientation_output']:.1f}, "
-                 f"other {t['other']:.1f}"
-                 + (f"; {t['overlap']:.1f} s of it ran side by side (orientation beside the fill)"
-                    if t.get("overlap", 0.0) > 0 else ""))
-    files = [f"{out}/summary.json", s["vtk"]]
-    if isinstance(s["orientation"], dict):
-        files += [s["orientation"]["vtk"], s["orientation"]["map_png"]]
-        files += [p for v in s["orientation"]["profiles"].values() for p in v if p.endswith(".png")]
-    lines.append("wrote " + ", ".join(str(f) for f in files))
-    return "\n".join(lines)
 
 
 def _compare(args) -> int:
@@ -128,7 +91,10 @@ def _compare(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from moldfiber import __version__
+
     parser = argparse.ArgumentParser(prog="moldfiber", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"moldfiber {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -139,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a case file")
     p.add_argument("case", help="case TOML file")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier run in the output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 

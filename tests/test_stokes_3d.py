@@ -6,6 +6,7 @@ from skfem import MeshTet
 
 from moldfiber.io.volume_mesh import cavity_from_arrays, load_volume_mesh
 from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.callbacks import StepCallbacks
 from moldfiber.solvers.transport.volume import VolumeOrientation
 from moldfiber.solvers.stokes.analytic import duct_pressure_drop
 from moldfiber.physics.rheology import make_viscosity
@@ -19,9 +20,10 @@ def run():
     gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
     cav = cavity_from_arrays(m.p, m.t, gate=gate, source="duct")
     steps = []
-    ori = VolumeOrientation(cav, model="flow_dependent", params={"material": "pbt_gf30"}, then=steps.append)
+    ori = VolumeOrientation(cav, model="flow_dependent", params={"material": "pbt_gf30"})
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
-                      settings=StokesSettings(steps=20, linear_solver="direct"), callback=ori)
+                      settings=StokesSettings(steps=20, linear_solver="direct"),
+                      callback=StepCallbacks(ori, steps.append))
     return cav, res, steps, ori
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from moldfiber.io.volume_mesh import load_volume_mesh
 from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
+from moldfiber.solvers.callbacks import StepCallbacks
 from moldfiber.solvers.stokes.record import AtFill
 from moldfiber.physics.rheology import make_viscosity
 
@@ -21,9 +22,9 @@ H = 2 * B
 def run():
     cav = load_volume_mesh("meshes/section.py", dim=2, params=dict(size=SIZE, length=0.02))
     steps = []
-    rec = AtFill(cav.n_nodes, then=steps.append)
+    rec = AtFill(cav.n_nodes)
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
-                      settings=StokesSettings(steps=40), callback=rec)
+                      settings=StokesSettings(steps=40), callback=StepCallbacks(rec, steps.append))
     return cav, res, steps, rec
 
 

@@ -21,7 +21,9 @@ from skfem import MeshTet
 from moldfiber.solvers.hele_shaw import FillSettings, fill, layer_positions
 from moldfiber.io.volume_mesh import cavity_from_arrays, load_volume_mesh
 from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
-from moldfiber.solvers.transport.volume import SectionOrientation, VolumeOrientation, through_thickness
+from moldfiber.post.through_thickness import through_thickness
+from moldfiber.solvers.callbacks import StepCallbacks
+from moldfiber.solvers.transport.volume import SectionOrientation, VolumeOrientation
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
 from moldfiber.solvers.transport.run import OrientationRun
@@ -35,9 +37,9 @@ X0 = 0.012  # m, the comparison position
 def stokes():
     cav = load_volume_mesh("meshes/section.py", dim=2, params=dict(size=SIZE, length=LENGTH))
     steps = []
-    ori = SectionOrientation(cav, **MODEL, then=steps.append)
+    ori = SectionOrientation(cav, **MODEL)
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
-                      settings=StokesSettings(steps=40), callback=ori)
+                      settings=StokesSettings(steps=40), callback=StepCallbacks(ori, steps.append))
     return cav, res, steps, ori
 
 
@@ -137,9 +139,9 @@ def stokes3d():
     sym = m.facets[:, m.facets_satisfying(lambda x: (x[1] < 1e-12) | (x[1] > W3 - 1e-12), boundaries_only=True)]
     cav = cavity_from_arrays(m.p, m.t, gate=gate, symmetry=sym, source="slab")
     steps = []
-    ori = VolumeOrientation(cav, **MODEL, then=steps.append)
+    ori = VolumeOrientation(cav, **MODEL)
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q * W3,
-                      settings=StokesSettings(steps=40), callback=ori)
+                      settings=StokesSettings(steps=40), callback=StepCallbacks(ori, steps.append))
     return cav, res, steps, ori
 
 

@@ -1,10 +1,17 @@
-"""Frames of a fill for ParaView and the through-thickness Mz at probe positions."""
+"""Frames of a fill for ParaView, and the through-thickness Mz at probe positions.
+
+:class:`FrameWriter` is the one frame writer of every fill solver: it decides
+when a frame is due (the filled volume passes a given fraction), keeps the
+time each node first filled, names the frames and keeps the ``.pvd`` index;
+a solver-specific function writes one frame's ``.vtu``
+(:func:`hele_shaw_frame`, :func:`moldfiber.io.stokes_vtu.stokes_frame`).
+"""
 
 import numpy as np
 
-from moldfiber.io.vtk import PvdSeries
+from moldfiber.io.vtk import PvdSeries, write_vtu
 
-__all__ = ["FrameWriter", "probe_nodes"]
+__all__ = ["FrameWriter", "ProbeSampler", "hele_shaw_frame", "probe_nodes"]
 
 
 def probe_nodes(cavity, extra=None) -> dict:
@@ -20,66 +27,103 @@ def probe_nodes(cavity, extra=None) -> dict:
 
 
 class FrameWriter:
-    """Fill-step callback that writes VTK frames at even steps of filled volume and samples probes.
+    """Fill-step callback that writes a VTK frame each time the filled volume passes one of ``fractions``.
 
     Parameters
     ----------
     pvd : Path
-        The ``.pvd`` file of the series.
-    cavity : moldfiber.io.mesh.CavityMesh
-    output : moldfiber.pipeline.case.OutputConfig
-        ``frames`` and ``vtk_layers``.
-    probes : dict of str -> int
-        Probe name -> node.
+        The ``.pvd`` file of the series; frames go beside it as ``<stem>_NNNN.vtu``.
+    volumes : ndarray (n,)
+        Nodal volumes (m^3 or m^2), weights of the filled fraction.
+    fractions : sequence of float
+        Filled volume fractions (-) at which a frame is due; several passed in one step give one frame.
+    write_frame : callable
+        ``write_frame(path, step, fill_time, **extra)`` writes one frame's ``.vtu``; ``fill_time``
+        (n,) is the time (s) each node first filled, -1 before.
     """
 
-    def __init__(self, pvd, cavity, output, probes):
-        self.cavity, self.frames, self.layers = cavity, int(output.frames), bool(output.vtk_layers)
-        self.series = PvdSeries(pvd) if self.frames > 0 else None
-        self.V = cavity.nodal_volumes()
-        self.first_full = np.full(cavity.n_nodes, np.nan)
-        self.next_frame = 1
-        self.probes = probes
-        self.probe_data = {}
+    def __init__(self, pvd, volumes, fractions, write_frame):
+        self.series = PvdSeries(pvd)
+        self.V = np.asarray(volumes)
+        self.next = sorted(float(f) for f in fractions)
+        self.write_frame = write_frame
+        self.first_full = np.full(self.V.shape[0], np.nan)
         self.last = None
+
+    @property
+    def fill_time(self):
+        """Time (s) each node first filled, -1 before."""
+        return np.where(np.isnan(self.first_full), -1.0, self.first_full)
 
     def __call__(self, s):
         self.first_full[s.filled & np.isnan(self.first_full)] = s.time
-        for name, node in self.probes.items():
-            if name not in self.probe_data and s.filled[node] and s.mz is not None:
-                self.probe_data[name] = dict(
-                    node=node, xy_m=self.cavity.mesh.p[:, node].tolist(), time_s=s.time,
-                    z_over_h=(0.5 * s.z[node] / s.z[node].max()).tolist() if s.z[node].max() > 0 else [],
-                    mz=s.mz[node].tolist(), shear_rate_avg=float(s.shear_rate_avg[node]))
         self.last = s
         frac = float(s.fill @ self.V) / self.V.sum()
-        if self.series is not None and frac >= self.next_frame / self.frames and self.next_frame < self.frames:
-            self._write(s, self.first_full)
-            self.next_frame = int(frac * self.frames) + 1
+        if self.next and frac >= self.next[0]:
+            while self.next and frac >= self.next[0]:
+                self.next.pop(0)
+            self.write(s.time, s)
 
-    def finish(self, res, **extra):
-        """Write the final frame (final fill and fill time, fields of the last step, ``extra`` nodal fields)."""
-        if self.series is not None and self.last is not None:
-            self._write(self.last, res.fill_time, fill=res.fill, time=self.last.time + self.last.dt, extra=extra)
+    def write(self, time, s, fill_time=None, **extra):
+        """Write a frame of step ``s`` at ``time`` (s) into the series; return its path."""
+        name = f"{self.series.path.stem}_{len(self.series.frames):04d}.vtu"
+        path = self.series.path.parent / name
+        ft = self.fill_time if fill_time is None else np.where(np.isnan(fill_time), -1.0, fill_time)
+        self.write_frame(path, s, ft, **extra)
+        self.series.frames.append((float(time), name))
+        self.series.write()
+        return path
 
-    def probe_summary(self) -> dict:
-        """Through-thickness Mz at each probe when its node first fills (as the seed's Fig. 14b)."""
-        return {k: self.probe_data.get(k, dict(node=v, filled=False)) for k, v in self.probes.items()}
 
-    def _write(self, s, fill_time, *, fill=None, time=None, extra=None):
-        c = self.cavity
-        pd = {"fill_fraction": s.fill if fill is None else fill,
-              "fill_time": np.where(np.isnan(fill_time), -1.0, fill_time),
+def hele_shaw_frame(cavity, *, layers=True):
+    """The frame function of a Hele-Shaw fill (``layers``: per-layer velocity and Mz arrays).
+
+    Point fields: ``fill_fraction``, ``fill_time``, ``pressure``, ``shear_rate_gap_avg``,
+    ``flow_per_width``, ``velocity_mid``, ``mz_gap_mean`` and per layer ``velocity_layer_KK``,
+    ``mz_layer_KK``; ``fill`` replaces the step's fill fraction, other keywords are extra point
+    fields. Cell fields ``thickness`` and ``region``.
+    """
+
+    def write(path, s, fill_time, *, fill=None, **extra):
+        pd = {"fill_fraction": s.fill if fill is None else fill, "fill_time": fill_time,
               "pressure": s.pressure, "shear_rate_gap_avg": s.shear_rate_avg,
               "flow_per_width": np.column_stack([s.q, np.zeros(len(s.q))])}
         if s.mz is not None:
             mid = s.u.shape[1] // 2
             pd["velocity_mid"] = s.u[:, mid]
             pd["mz_gap_mean"] = s.mz.mean(axis=1)
-            if self.layers:
+            if layers:
                 for k in range(s.u.shape[1]):
                     pd[f"velocity_layer_{k:02d}"] = s.u[:, k]
                     pd[f"mz_layer_{k:02d}"] = s.mz[:, k]
-        pd.update(extra or {})
-        cd = {"thickness": c.thickness, "region": c.region}
-        self.series.add(s.time if time is None else time, c.mesh.p.T, c.mesh.t.T, point_data=pd, cell_data=cd)
+        pd.update(extra)
+        cd = {"thickness": cavity.thickness, "region": cavity.region}
+        write_vtu(path, cavity.mesh.p.T, cavity.mesh.t.T, point_data=pd, cell_data=cd)
+
+    return write
+
+
+class ProbeSampler:
+    """Fill-step callback keeping the through-thickness Mz at each probe when its node first fills.
+
+    Parameters
+    ----------
+    cavity : moldfiber.io.mesh.CavityMesh
+    probes : dict of str -> int
+        Probe name -> node.
+    """
+
+    def __init__(self, cavity, probes):
+        self.cavity, self.probes, self.data = cavity, probes, {}
+
+    def __call__(self, s):
+        for name, node in self.probes.items():
+            if name not in self.data and s.filled[node] and s.mz is not None:
+                self.data[name] = dict(
+                    node=node, xy_m=self.cavity.mesh.p[:, node].tolist(), time_s=s.time,
+                    z_over_h=(0.5 * s.z[node] / s.z[node].max()).tolist() if s.z[node].max() > 0 else [],
+                    mz=s.mz[node].tolist(), shear_rate_avg=float(s.shear_rate_avg[node]))
+
+    def summary(self) -> dict:
+        """Through-thickness Mz at each probe when its node first fills (as the seed's Fig. 14b)."""
+        return {k: self.data.get(k, dict(node=v, filled=False)) for k, v in self.probes.items()}

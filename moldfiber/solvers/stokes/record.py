@@ -10,21 +10,18 @@ class AtFill:
 
     The seed paper's Figure 14b plots Mz through the thickness "once the node is fully filled
     for the first time": the flow type of the front passing the node. ``mz`` (n,) and ``L``
-    (n, 3, 3) hold it (NaN / 0 for nodes never reached); chain with another callback by
-    ``then``. Nodes that fill in the last step keep the value of their last step as a partly
+    (n, 3, 3) hold it (NaN / 0 for nodes never reached); combine it with other callbacks in a
+    :class:`moldfiber.solvers.callbacks.StepCallbacks`. Nodes that fill in the last step keep the value of their last step as a partly
     filled (front) node; nodes a step fills from empty (overflow) have none (NaN).
     """
 
-    def __init__(self, n_nodes, then=None):
+    def __init__(self, n_nodes):
         self.mz = np.full(n_nodes, np.nan)
         self.L = np.zeros((n_nodes, 3, 3))
         self.done = np.zeros(n_nodes, dtype=bool)
-        self.then = then
 
     def __call__(self, step):
         sel = (step.filled | step.wet) & ~self.done  # a wet node's value is provisional until it is full
         self.mz[sel] = step.mz[sel, 0]
         self.L[sel] = step.L[sel, 0]
         self.done |= step.filled
-        if self.then is not None:
-            self.then(step)

@@ -1,0 +1,198 @@
+"""The tables of a case file as frozen keyword-only dataclasses (one source of defaults).
+
+Each field is a key of its table; its ``#:`` comment is the reference text of
+the case-file documentation. Paths are relative to the case file.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from moldfiber.solvers.hele_shaw import FillSettings
+
+__all__ = ["MeshConfig", "MaterialConfig", "ProcessConfig", "NumericsConfig", "StokesConfig",
+           "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "Case"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeshConfig:
+    """``[mesh]``: the gmsh source and its parameters."""
+
+    #: Mesh source: a gmsh script (``.py``), a gmsh geometry (``.geo``) or a mesh (``.msh``),
+    #: relative to the case file.
+    file: Path
+    #: Build keywords of the mesh script, e.g. ``size`` (element size, m).
+    params: dict = field(default_factory=dict)
+    #: Region (physical surface name) -> full gap thickness (m), overriding the script's defaults.
+    thickness: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MaterialConfig:
+    """``[material]``: a material preset and/or an inline viscosity law."""
+
+    #: Material data file: a preset name (``pbt_gf30``) or a TOML path.
+    preset: str | None = None
+    #: Inline viscosity law that replaces the preset's, e.g. ``{ law = "power_law", m = 2.0e4, n = 0.4 }``
+    #: (parameters in SI units: Pa s^n, Pa s, K).
+    viscosity: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProcessConfig:
+    """``[process]``: injection; exactly one of ``flow_rate``, ``gate_pressure``, ``flow_rate_profile``."""
+
+    #: Volumetric flow rate at the gate (m^3/s).
+    flow_rate: float | None = None
+    #: Gate pressure (Pa).
+    gate_pressure: float | None = None
+    #: Flow rate over time, ``[[t_s, Q_m3s], ...]`` (s, m^3/s), piecewise constant.
+    flow_rate_profile: list | None = None
+    #: Melt temperature (K).
+    melt_temperature: float | None = None
+    #: Machine pressure limit at the gate (Pa).
+    max_pressure: float = float("inf")
+    #: Filled volume fraction (-) of the velocity/pressure switchover.
+    switchover: float = 0.99
+    #: End time of the fill (s).
+    end_time: float = float("inf")
+
+
+_FS = FillSettings()
+
+
+@dataclass(frozen=True, kw_only=True)
+class NumericsConfig:
+    """``[numerics]``: the solver and its discretisation."""
+
+    #: Gap-wise layers (-) of the Hele-Shaw solver.
+    layers: int = _FS.layers
+    #: Number of time steps (-) over the fill.
+    steps: int = _FS.steps
+    #: Growth factor (-) of the time step.
+    growth: float = _FS.growth
+    #: Linear solver of the Hele-Shaw pressure equation.
+    linear_solver: str = _FS.linear_solver
+    #: Relative viscosity change (-) that ends the generalized-Newtonian iteration of a Hele-Shaw step.
+    picard_tol: float = _FS.picard_tol
+    #: Largest number (-) of generalized-Newtonian iterations per Hele-Shaw step.
+    picard_max: int = _FS.picard_max
+    #: Solver by name: ``hele_shaw``, ``stokes_2d`` (an x-z section) or ``stokes_3d`` (a volume).
+    solver: str = "hele_shaw"
+
+
+@dataclass(frozen=True, kw_only=True)
+class StokesConfig:
+    """``[stokes]``: settings of the Stokes solvers only."""
+
+    #: Width (m) of the part a section stands for (its flow is ``flow_rate / width`` per unit width).
+    width: float | None = None
+    #: Air-to-melt viscosity ratio (-).
+    air_ratio: float = 1.0e-3
+    #: ``auto`` (direct in 2D and for small 3D systems, GMRES + AMG above), ``direct``, ``gmres``
+    #: or ``minres``.
+    linear_solver: str = "auto"
+    #: Relative viscosity change (-) that ends the generalized-Newtonian iteration of a step.
+    picard_tol: float = 1.0e-3
+    #: Largest number (-) of generalized-Newtonian iterations per step.
+    picard_max: int = 20
+    #: ``auto`` (melt-only in 3D, two phases on a section), ``melt`` (the melt and a one-element
+    #: band, the open nodes at p = 0 Pa) or ``cavity`` (melt and air).
+    domain: str = "auto"
+
+
+@dataclass(frozen=True, kw_only=True)
+class OrientationConfig:
+    """``[orientation]``: orientation transport (leave the table out to skip it)."""
+
+    #: Orientation model of the registry.
+    model: str = "flow_dependent"
+    #: Closure approximation of the registry.
+    closure: str = "ibof"
+    #: Orientation at the gate: ``isotropic``, ``planar_isotropic`` or ``[a11, a22, a33, a12, a13, a23]`` (-).
+    inlet: str | list = "isotropic"
+    #: Model parameters (dimensionless); ``flow_dependent`` takes the material preset's sets unless given.
+    params: dict = field(default_factory=dict)
+    #: ``implicit`` or ``split`` coupling of advection and kinetics.
+    coupling: str = "implicit"
+    #: Largest change of A (-) per Gauss-Seidel update at convergence.
+    tol: float = 1e-4
+    #: Relative change of L (-) below which a rate is reused.
+    l_tol: float = 1e-2
+    #: Mirror the lower layers when the kinematics are gap-wise symmetric.
+    symmetry: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutputConfig:
+    """``[output]``: what is written besides ``summary.json``."""
+
+    #: VTK frames (-) over the fill (0: none).
+    frames: int = 10
+    #: Probe name -> ``[x, y]`` (m), added to the mesh's named points.
+    probes: dict = field(default_factory=dict)
+    #: Write per-layer velocity and Mz arrays into the VTK frames.
+    vtk_layers: bool = True
+    #: Layered orientation frames (-) over the fill (the final state is always written).
+    orientation_frames: int = 2
+    #: Thickness exaggeration (-) of the layered orientation mesh.
+    z_scale: float = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThermalConfig:
+    """``[thermal]``: non-isothermal fill (without it the fill is isothermal at the melt temperature)."""
+
+    #: Mold temperature (K), required.
+    mold_temperature: float | None = None
+    #: Melt-mold heat-transfer coefficient (W/(m^2 K)); inf: the melt touches the mold at its temperature.
+    htc: float = float("inf")
+    #: Include viscous heating.
+    viscous_heating: bool = True
+    #: Inline melt data (``density`` kg/m^3, ``heat_capacity`` J/(kg K), ``conductivity`` W/(m K),
+    #: ``no_flow_temperature`` K) instead of the preset's ``[thermal]`` table.
+    material: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class PackingConfig:
+    """``[packing]``: packing and holding after the fill (needs ``[thermal]``)."""
+
+    #: Gate pressure ``[[t_s, p_Pa], ...]`` (s, Pa), piecewise linear in the time since the end of
+    #: fill, starting at 0 s; packing ends at its last time or when the gate freezes.
+    pressure_profile: list | None = None
+    #: Number of packing steps (-) over the profile.
+    steps: int = 50
+    #: Frozen share (-) of the gate's gap that ends packing.
+    gate_freeze_fraction: float = 0.95
+    #: Geometric sub-steps (-) of the first packing step.
+    start_substeps: int = 5
+    #: Inline two-domain Tait pvT data (SI units) instead of the preset's ``[pvt]`` table.
+    pvt: dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Case:
+    """A whole case file; ``path`` is the TOML file it came from."""
+
+    #: The case file (set by the loader, not a key of the file).
+    path: Path = field(default=None, metadata={"toml": False})
+    #: ``[mesh]`` table.
+    mesh: MeshConfig
+    #: ``[material]`` table.
+    material: MaterialConfig
+    #: ``[process]`` table.
+    process: ProcessConfig
+    #: ``[numerics]`` table.
+    numerics: NumericsConfig = NumericsConfig()
+    #: ``[output]`` table.
+    output: OutputConfig = OutputConfig()
+    #: ``[orientation]`` table; without it no orientation is computed.
+    orientation: OrientationConfig | None = None
+    #: ``[thermal]`` table; without it the fill is isothermal at the melt temperature.
+    thermal: ThermalConfig | None = None
+    #: ``[packing]`` table; needs ``[thermal]``.
+    packing: PackingConfig | None = None
+    #: ``[stokes]`` table.
+    stokes: StokesConfig = StokesConfig()
+    #: Dotted names of the keys the case file set (``"orientation.tol"``; set by the loader).
+    given: frozenset = field(default=frozenset(), metadata={"toml": False})

@@ -1,0 +1,160 @@
+"""TOML -> nested frozen keyword-only dataclasses, the one loader of every moldfiber input file.
+
+A schema is a frozen, keyword-only dataclass whose fields are the keys of a
+table (a field with ``metadata={"toml": False}`` is not read from the file). A field whose type is a dataclass (or ``X | None`` of one) is a
+sub-table; a field typed ``dict`` is a free table (its keys are not checked
+here). Every unknown key or table is an error that names it, the table and
+the file; so is a value of the wrong type and a missing required key. The
+loader records which keys the file set, as dotted names (``"orientation.tol"``),
+so that a caller can tell a user's setting from a default it left untouched.
+Values keep their TOML type (an integer given for a float field stays an int).
+
+Defaults live in the schema only; field docs are ``#:`` comments directly
+above each field, with the unit in the text.
+"""
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+
+from moldfiber.io.materials import read_toml
+
+__all__ = ["ConfigError", "Loaded", "load_config", "from_dict", "table_fields"]
+
+
+class ConfigError(ValueError):
+    """A bad input file: the message names the key, the table and the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Loaded:
+    """A loaded file: ``value`` (the schema instance), ``given`` (dotted names of the keys the file set)."""
+
+    value: typing.Any
+    given: frozenset
+
+
+def _options(tp):
+    """The members of a union type (``X | None``), or ``(tp,)``."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return typing.get_args(tp)
+    return (tp,)
+
+
+def _table_class(tp):
+    """The dataclass of a sub-table field (``Cls`` or ``Cls | None``), else None."""
+    for t in _options(tp):
+        if dataclasses.is_dataclass(t):
+            return t
+    return None
+
+
+def table_fields(cls) -> dict:
+    """Field name -> resolved type of a schema dataclass (the keys of its table)."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init and f.metadata.get("toml", True)}
+
+
+_NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+          dict: "a table", Path: "a path (string)", type(None): "absent"}
+
+
+def _matches(value, tp) -> bool:
+    origin = typing.get_origin(tp) or tp
+    if tp is typing.Any:
+        return True
+    if origin is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if origin is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if origin is Path:
+        return isinstance(value, (str, Path))
+    if origin is tuple:
+        return isinstance(value, (list, tuple))
+    return isinstance(value, origin)
+
+
+def _convert(value, tp, where, kind, path, given, prefix):
+    sub = _table_class(tp)
+    if sub is not None and isinstance(value, dict):
+        return _build(sub, value, where, kind, path, given, prefix)
+    for t in _options(tp):
+        if _matches(value, t):
+            if (typing.get_origin(t) or t) is Path:
+                return Path(value)
+            if (typing.get_origin(t) or t) is tuple:
+                return tuple(value)
+            return value
+    want = " or ".join(_NAMES.get(typing.get_origin(t) or t, getattr(t, "__name__", str(t)))
+                       for t in _options(tp) if t is not type(None))
+    raise ConfigError(f"{kind} {path}: {where} must be {want}, got {value!r}")
+
+
+def _build(cls, table, where, kind, path, given, prefix):
+    if not isinstance(table, dict):
+        raise ConfigError(f"{kind} {path}: [{where}] must be a table")
+    fields = table_fields(cls)
+    is_root = prefix == ""
+    for key in table:
+        if key not in fields:
+            if is_root:
+                raise ConfigError(f"{kind} {path}: unknown table {key!r}; valid tables: {', '.join(fields)}")
+            raise ConfigError(f"{kind} {path}: unknown key {key!r} in [{where}]; valid keys: "
+                              f"{', '.join(sorted(fields))}")
+    kw = {}
+    for name, tp in fields.items():
+        dotted = f"{prefix}{name}"
+        if name in table:
+            given.add(dotted)
+            label = name if is_root else f"[{where}] {name}"
+            kw[name] = _convert(table[name], tp, dotted if _table_class(tp) else label, kind, path, given,
+                                f"{dotted}.")
+    missing = [f.name for f in dataclasses.fields(cls) if f.name in fields and f.name not in kw
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        if is_root:
+            raise ConfigError(f"{kind} {path}: missing table [{missing[0]}]")
+        raise ConfigError(f"{kind} {path}: [{where}] needs {missing[0]!r}")
+    try:
+        return cls(**kw)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{kind} {path}: [{where or cls.__name__}]: {exc}") from exc
+
+
+def from_dict(data, schema_cls, *, path="<dict>", kind="case file") -> Loaded:
+    """Build ``schema_cls`` from a parsed TOML mapping; see :func:`load_config`."""
+    given = set()
+    value = _build(schema_cls, data, "", kind, path, given, "")
+    return Loaded(value=value, given=frozenset(given))
+
+
+def load_config(path, schema_cls, *, kind="case file") -> Loaded:
+    """Read the TOML file ``path`` into ``schema_cls``.
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML file.
+    schema_cls : type
+        A frozen keyword-only dataclass: its fields are the file's tables and top-level keys.
+    kind : str
+        What the file is, for the messages (``"case file"``, ``"workflow file"``, ...).
+
+    Returns
+    -------
+    Loaded
+        The schema instance and the dotted names of the keys the file set.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    ConfigError
+        (a ``ValueError``) unknown or missing keys and tables, values of the wrong type; the
+        message names the key, the table and the file.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{kind} {path} does not exist")
+    return from_dict(read_toml(path, kind), schema_cls, path=path, kind=kind)

@@ -1,0 +1,163 @@
+"""The ``hele_shaw`` case solver: the generalized Hele-Shaw fill of a thin part, layered orientation,
+weld lines, and, with ``[thermal]``/``[packing]``, the non-isothermal fill and packing.
+
+Writes into the output folder ``summary.json``, the fill series ``fill.pvd`` +
+``fill_NNNN.vtu`` (point fields of :func:`moldfiber.io.fill_output.hele_shaw_frame`,
+and in the final frame ``meeting_angle`` (deg, -1 where no fronts meet) and
+``weld_line``) and with ``[orientation]`` the layered orientation series, its
+final state, the map and the profiles at the probes. Its summary sub-tables:
+``hele_shaw``, ``weld_lines`` and, thermal cases, ``thermal`` (the energy
+balance of the fill and packing, J, relative to the mold temperature; per probe
+the layer temperatures and the frozen share of the gap at the end) and
+``packing`` (time, holding pressure, gate flow, cavity mass and gate frozen
+share per packing step; when and why packing ended).
+"""
+
+import time
+
+import numpy as np
+
+from moldfiber.io.fill_output import FrameWriter, ProbeSampler, hele_shaw_frame, probe_nodes
+from moldfiber.io.mesh import load_mesh
+from moldfiber.pipeline import inputs
+from moldfiber.pipeline.registry import Solver, register
+from moldfiber.pipeline.summary import Summary
+from moldfiber.pipeline.thermal import thermal_settings, thermal_summary
+from moldfiber.post.weld import WELD_ANGLE_DEG, weld_lines
+from moldfiber.solvers.callbacks import StepCallbacks
+from moldfiber.solvers.hele_shaw import FillSettings, fill
+
+__all__ = ["HeleShaw"]
+
+
+def _orientation_run(case, cavity, out):
+    """The orientation fill-step callback of a case; bad settings are errors naming the case file."""
+    from moldfiber.io.orientation_output import OrientationWriter
+    from moldfiber.solvers.hele_shaw.gapwise import layer_positions
+    from moldfiber.solvers.transport.run import OrientationRun
+
+    o, K = case.orientation, case.numerics.layers
+    zeta, _ = layer_positions(K)
+    nf = int(case.output.orientation_frames)
+    writer = OrientationWriter(out / "orientation.pvd", cavity.mesh.p.T, cavity.mesh.t.T,
+                               0.5 * cavity.nodal_thickness(), zeta, z_scale=case.output.z_scale)
+    try:
+        run = OrientationRun(cavity, K, model=o.model, closure=o.closure, params=inputs.orientation_params(case),
+                             inlet=inputs.orientation_inlet(case),
+                             settings=dict(coupling=o.coupling, tol=o.tol, l_tol=o.l_tol), writer=writer,
+                             frame_fractions=[(i + 1) / (nf + 1) for i in range(nf)], symmetry=o.symmetry)
+    except ValueError as exc:  # unknown model, closure, coupling, bad parameters
+        raise ValueError(f"case file {case.path}: [orientation]: {exc}") from exc
+    return run
+
+
+def _weld_summary(meeting, weld):
+    found = np.isfinite(meeting)
+    return {"weld_nodes": int(weld.sum()), "meld_nodes": int((found & ~weld).sum()),
+            "min_meeting_angle_deg": float(meeting[found].min()) if found.any() else None,
+            "note": f"meeting angle of converging fronts (0 deg head-on); weld line below {WELD_ANGLE_DEG:g} deg, "
+                    "meld line above; VTK fields meeting_angle (-1: no meeting) and weld_line"}
+
+
+def _finish_orientation(run, out, probes, cavity, weld_fields, stage="end of fill"):
+    from moldfiber.io.orientation_output import write_profiles
+    from moldfiber.post.orientation_plots import plot_orientation_map
+
+    t0 = time.perf_counter()
+    A, writer, zeta = run.full_A(), run.writer, run.zeta
+    final = out / "orientation_final.vtu"
+    writer.write_final(final, A, **run.fields(), **weld_fields)
+    t_last = run.last.time + run.last.dt if run.last is not None else 0.0
+    writer.series.frames.append((t_last, final.name))   # the final state closes the series
+    writer.series.write()
+    paths = write_profiles(out, probes, zeta, A, points=cavity.mesh.p.T, frame=stage, time=t_last)
+    omap = plot_orientation_map(out / "orientation_map.png", cavity.mesh.p.T, cavity.mesh.t.T, A, zeta,
+                                title=f"{run.summary_model()} at the {stage}",
+                                weld=weld_fields["weld_line"] > 0)
+    run.output_s += time.perf_counter() - t0
+    summ = run.summary()
+    summ.update(vtk=str(out / "orientation.pvd"), final_vtu=str(final), map_png=str(omap),
+                profiles={k: [str(p) for p in v] for k, v in paths.items()})
+    return summ
+
+
+def _time_split(res, orientation, wall_s, thermal):
+    o = orientation if isinstance(orientation, dict) else {}
+    ts = {"flow": res.solve_time_s, "kinematics": res.kinematics_time_s,
+          "orientation": o.get("time_s", 0.0), "orientation_output": o.get("output_time_s", 0.0),
+          # the transport ran in a worker thread beside the fill: this much of the stages overlapped
+          "overlap": o.get("overlap_s", 0.0), "total": wall_s}
+    if thermal:
+        ts["thermal"] = res.thermal.wall_s   # energy steps (fill and packing)
+    # meshing, fill frames, setup: total = flow + kinematics + orientation + output + other - overlap
+    ts["other"] = ts["total"] + ts["overlap"] - sum(v for k, v in ts.items() if k not in ("total", "overlap"))
+    return ts
+
+
+class HeleShaw(Solver):
+    """Generalized Hele-Shaw fill of a thin part (:func:`moldfiber.solvers.hele_shaw.fill`)."""
+
+    name = "hele_shaw"
+    honours = {"mesh": "*", "material": "*", "process": "*", "numerics": "*", "orientation": "*",
+               "output": "*", "thermal": "*", "packing": "*"}
+    notes = {"stokes": "the [stokes] table is for the Stokes solvers"}
+
+    def run(self, case, out, *, progress=True, on_step=()):
+        wall0 = time.perf_counter()
+        cavity = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
+        visc = inputs.viscosity(case)
+        nm, pr = case.numerics, case.process
+        settings = FillSettings(layers=nm.layers, steps=nm.steps, growth=nm.growth, linear_solver=nm.linear_solver,
+                                picard_tol=nm.picard_tol, picard_max=nm.picard_max)
+        thermal, packing = thermal_settings(case)
+        probes = probe_nodes(cavity, case.output.probes)
+        nf = int(case.output.frames)
+        frames = FrameWriter(out / "fill.pvd", cavity.nodal_volumes(), [k / nf for k in range(1, nf)],
+                             hele_shaw_frame(cavity, layers=bool(case.output.vtk_layers)))
+        sampler = ProbeSampler(cavity, probes)
+        orient = _orientation_run(case, cavity, out) if case.orientation is not None else None
+        steps = StepCallbacks(frames, sampler, orient, *on_step)
+        try:
+            res = fill(cavity, visc, flow_rate=pr.flow_rate, gate_pressure=pr.gate_pressure,
+                       profile=pr.flow_rate_profile, max_pressure=pr.max_pressure, switchover=pr.switchover,
+                       end_time=pr.end_time, settings=settings, callback=steps, progress=progress,
+                       thermal=thermal, packing=packing)
+        except BaseException:
+            if orient is not None:   # join the transport's worker thread (its own error, if any, is lost)
+                try:
+                    orient.close()
+                except Exception:
+                    pass
+            raise
+        meeting, weld = weld_lines(cavity.mesh.p.T, cavity.mesh.t.T, res.fill_time)
+        weld_fields = {"meeting_angle": np.nan_to_num(meeting, nan=-1.0), "weld_line": weld.astype(float)}
+        last = frames.last
+        if nf > 0 and last is not None:   # the final frame: final fill and fill time, fields of the last step
+            frames.write(last.time + last.dt, last, res.fill_time, fill=res.fill, **weld_fields)
+        stage = "end of packing" if res.packing is not None else "end of fill"
+        orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields, stage) if orient else
+                       "not computed: the case has no [orientation] table")
+        extras = {
+            "hele_shaw": {"flow_rate_m3s": res.flow_rate_m3s, "unfilled_regions": res.unfilled_regions,
+                          "solve_time_s": res.solve_time_s, "kinematics_time_s": res.kinematics_time_s},
+            "weld_lines": _weld_summary(meeting, weld)}
+        summary = Summary(
+            solver=self.name, case=str(case.path), mesh=str(case.mesh.file), viscosity_law=visc.law,
+            fill_time_s=res.fill_time_s if np.isfinite(res.fill_time_s) else None,
+            time_s=res.time_s, gate_pressure_Pa=res.gate_pressure_Pa, max_pressure_Pa=res.max_pressure_Pa,
+            filled_fraction=res.filled_fraction, short_shot=res.short_shot, n_nodes=cavity.n_nodes,
+            n_elements=int(cavity.mesh.t.shape[1]), n_layers=nm.layers, n_steps=res.n_steps, n_solves=res.n_solves,
+            max_mass_error=res.max_mass_error, probes=sampler.summary(), orientation=orientation,
+            vtk=str(out / "fill.pvd"), extras=extras)
+        if thermal is not None:
+            from moldfiber.post.thermal_plots import plot_thermal
+
+            extras["thermal"] = thermal_summary(res, probes)
+            extras["packing"] = res.packing if res.packing is not None else "not computed: no [packing] table"
+            extras["thermal"]["plot_png"] = str(plot_thermal(out / "thermal.png", summary.to_dict()))
+        summary.wall_time_s = time.perf_counter() - wall0
+        summary.time_split_s = _time_split(res, orientation, summary.wall_time_s, thermal is not None)
+        return summary
+
+
+register(HeleShaw())

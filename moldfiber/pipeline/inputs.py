@@ -1,0 +1,59 @@
+"""What a case's tables resolve to before a solver runs: the viscosity law, the orientation model's
+parameters and inlet, the preset tables of the material file."""
+
+from moldfiber.io.materials import load_material
+from moldfiber.physics.rheology import make_viscosity
+
+__all__ = ["viscosity", "orientation_params", "orientation_inlet", "preset_table"]
+
+
+def _preset_path(case):
+    preset = case.material.preset
+    return str((case.path.parent / preset).resolve()) if preset.endswith(".toml") else preset
+
+
+def viscosity(case):
+    """The viscosity law of the case: the inline ``[material] viscosity`` table, else the preset's."""
+    mat = case.material
+    spec, src = mat.viscosity, str(case.path)
+    if mat.preset is not None:
+        data = load_material(_preset_path(case))
+        if spec is None:
+            if "viscosity" not in data:
+                raise ValueError(f"material {data['_file']} has no [viscosity] table")
+            spec, src = data["viscosity"], data["_file"]
+    if spec is None:
+        raise ValueError(f"case file {case.path}: [material] needs a preset or a viscosity table")
+    return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
+
+
+def orientation_params(case):
+    """Model parameters of the case; ``flow_dependent`` takes the material preset's sets by default."""
+    o = case.orientation
+    params = dict(o.params)
+    if o.model == "flow_dependent" and not {"shear", "elongation", "material"} & params.keys():
+        if case.material.preset is None:
+            raise ValueError(f"case file {case.path}: [orientation] model flow_dependent needs params "
+                             "(shear/elongation or material) or a [material] preset with orientation data")
+        params["material"] = _preset_path(case)
+    return params
+
+
+def orientation_inlet(case):
+    """The inlet tensor (3, 3) of ``[orientation] inlet``."""
+    from moldfiber.solvers.transport.run import inlet_tensor
+
+    return inlet_tensor(case.orientation.inlet, f"case file {case.path}: [orientation] inlet")
+
+
+def preset_table(case, table, inline, what):
+    """A table of the material preset (``[thermal]``, ``[pvt]``) unless given inline; (data, source)."""
+    if inline is not None:
+        return dict(inline), str(case.path)
+    if case.material.preset is None:
+        raise ValueError(f"case file {case.path}: {what} needs a [material] preset with a [{table}] table "
+                         f"or an inline {table} table")
+    data = load_material(_preset_path(case))
+    if table not in data:
+        raise ValueError(f"material {data['_file']} has no [{table}] table, needed by {what} of {case.path}")
+    return dict(data[table]), data["_file"]

@@ -1,0 +1,62 @@
+"""The ``[thermal]`` and ``[packing]`` tables of a Hele-Shaw case: their solver settings and summary."""
+
+from moldfiber.pipeline.inputs import preset_table
+
+__all__ = ["thermal_settings", "thermal_summary"]
+
+
+def thermal_settings(case):
+    """(ThermalProcess, PackingSettings) of the case, None where its table is absent."""
+    from moldfiber.physics.pvt import make_tait
+    from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
+    from moldfiber.solvers.hele_shaw.packing import PackingSettings
+    from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
+
+    if case.thermal is None:
+        return None, None
+    th = case.thermal
+    data, src = preset_table(case, "thermal", th.material, "[thermal]")
+    data.pop("source", None)
+    keys = ("density", "heat_capacity", "conductivity", "no_flow_temperature")
+    unknown, missing = sorted(set(data) - set(keys)), [k for k in keys if k not in data]
+    if unknown or missing:
+        raise ValueError(f"thermal data in {src}: unknown key(s) {unknown}, missing {missing}; "
+                         f"expected {', '.join(keys)}")
+    try:
+        mat = ThermalMaterial(**{k: float(data[k]) for k in keys})
+        proc = ThermalProcess(material=mat, melt_temperature=float(case.process.melt_temperature),
+                              mold_temperature=float(th.mold_temperature), htc=float(th.htc),
+                              viscous_heating=bool(th.viscous_heating))
+    except ValueError as exc:
+        raise ValueError(f"case file {case.path} / {src}: {exc}") from exc
+    pk = None
+    if case.packing is not None:
+        pdata, psrc = preset_table(case, "pvt", case.packing.pvt, "[packing]")
+        try:
+            prof = tuple(tuple(map(float, r)) for r in case.packing.pressure_profile)
+            pk = PackingSettings(pressure_profile=prof, pvt=make_tait(pdata, psrc), steps=int(case.packing.steps),
+                                 gate_freeze_fraction=float(case.packing.gate_freeze_fraction),
+                                 start_substeps=int(case.packing.start_substeps))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"case file {case.path}: [packing]: {exc}") from exc
+    return proc, pk
+
+
+def thermal_summary(res, probes):
+    """Energy balance and probe temperatures of a thermal run (JSON-ready)."""
+    st = res.thermal
+    out = {"energy_balance_fill": {k: float(v) for k, v in st.end_of_fill.items()}}
+    if res.packing is not None:
+        out["energy_balance_fill_and_packing"] = {k: float(v) for k, v in st.balance(res.fill).items()}
+    out["note"] = ("J relative to the mold temperature: stored_change = inflow + dissipation - wall; the residual "
+                   "is the scheme's conservation error (round-off in the fill; in packing the volumetric heat "
+                   "capacity is held constant while melt is packed in, so the packed melt's heat is not stored)")
+    out["mold_temperature_K"] = st.proc.mold_temperature
+    out["melt_temperature_K"] = st.proc.melt_temperature
+    out["no_flow_temperature_K"] = st.mat.no_flow_temperature
+    fz = st.frozen()
+    out["probes"] = {name: {"temperature_K": st.T[node].tolist(),
+                            "frozen_gap_fraction": float(fz[node] @ st.width / 2.0)}
+                     for name, node in probes.items()}
+    out["energy_equation_time_s"] = st.wall_s
+    return out
