@@ -194,7 +194,7 @@ def test_calibration_file_errors(tmp_path):
 
     f = tmp_path / "c.toml"
     f.write_text('[data]\ndfs_meyer2020 = 10\n[fit]\nmodel = "rsc"\nbounds = {CI = [1e-4, 0.1]}\nbogus = 1\n')
-    with pytest.raises(ValueError, match=f"calibration file {f}: \\[fit\\] unknown key\\(s\\) bogus; valid keys"):
+    with pytest.raises(ValueError, match=f"calibration file {f}: unknown key 'bogus' in \\[fit\\]; valid keys"):
         run_config(f, tmp_path / "out")
     with pytest.raises(ValueError, match="never into the inputs"):
         run_config(f, tmp_path)

@@ -34,7 +34,7 @@ def test_every_case_file_parses(name):
 def test_unknown_key_names_the_key_and_the_table():
     case = _tiny("shear")
     case["flow"]["rat"] = 1.0
-    with pytest.raises(ValueError, match=r"\[flow\].*'rat'"):
+    with pytest.raises(ValueError, match=r"'rat' in \[flow\]"):
         load_case(case)
     case = _tiny("shear")
     case["interactions"] = {"fricton": 0.2}

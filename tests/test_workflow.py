@@ -62,7 +62,7 @@ def test_workflow_runs_every_stage(tmp_path, capsys):
 def test_workflow_bad_input_is_named(tmp_path, capsys):
     f = _workflow(tmp_path, **{"[case]": "[cases]"})
     assert main(["workflow", str(f), "--out", str(tmp_path / "o")]) == 2
-    assert "unknown table [cases]" in capsys.readouterr().err
+    assert "unknown table 'cases'" in capsys.readouterr().err
     f = _workflow(tmp_path, **{'shear = "shear.toml"': 'shear = "elong.toml"'})
     assert main(["workflow", str(f), "--out", str(tmp_path / "o2")]) == 2
     assert "needs 'shear'" in capsys.readouterr().err

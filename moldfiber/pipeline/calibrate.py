@@ -17,13 +17,12 @@ table (``xi``, ``closure`` and the optimizer options) and ``[shear.data]``,
 unknown key is an error naming the key and the file.
 """
 
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from moldfiber.io.materials import read_toml
+from moldfiber.pipeline.config import load_config
 from moldfiber.solvers.calibrate.curves import load_meyer2020, read_curve_csv
 from moldfiber.solvers.calibrate.fit import fit_model
 from moldfiber.post.calibration_plots import write_outputs
@@ -38,9 +37,13 @@ class DataConfig:
     (CSV, relative to the calibration file) run at the velocity gradient ``L`` (3x3, 1/s) from
     ``A0`` (3x3; default each file's first row, at t = 0)."""
 
+    #: Public DFS shear data set by fiber volume fraction in percent: 1, 10 or 30 (all seeds).
     dfs_meyer2020: int | None = None
+    #: Curve CSV files, relative to the calibration file.
     files: list = field(default_factory=list)
+    #: Velocity gradient (3x3, 1/s) the files were run at.
     L: list | None = None
+    #: Initial orientation (3x3, -); default each file's first row, at t = 0 s.
     A0: list | None = None
 
 
@@ -50,18 +53,31 @@ class FitConfig:
     ``components``/``weights`` of the misfit, ``scale`` (name -> log/linear), and the optimizer:
     ``seed``, ``popsize``, ``maxiter``, ``tol``, ``uncertainty`` (profile or none), ``per_curve``."""
 
+    #: Orientation model of the registry.
     model: str
+    #: Fitted parameters: name -> ``[low, high]`` (dimensionless).
     bounds: dict
+    #: Parameters held fixed: name -> value (dimensionless).
     fixed: dict = field(default_factory=dict)
+    #: Closure approximation.
     closure: str = "ibof"
+    #: Components of A in the misfit (e.g. ``["A11", "A22"]``); default all.
     components: list | None = None
+    #: Weights (-) of the misfit per component (list) or per name (table).
     weights: list | dict | None = None
+    #: Parameter name -> ``log`` or ``linear`` search scale.
     scale: dict = field(default_factory=dict)
+    #: Random seed of the optimizer.
     seed: int = 0
+    #: Population size (-) of the optimizer.
     popsize: int = 15
+    #: Largest number (-) of optimizer generations.
     maxiter: int = 300
+    #: Relative convergence tolerance (-) of the optimizer.
     tol: float = 1e-3
+    #: Parameter uncertainty: ``profile`` or ``none``.
     uncertainty: str = "profile"
+    #: Fit every curve alone too.
     per_curve: bool = False
 
     def kwargs(self):
@@ -72,20 +88,71 @@ class FitConfig:
 
 
 _OPTIONS = ("closure", "seed", "popsize", "maxiter", "tol", "uncertainty", "per_curve")
+_FIT = FitConfig(model="", bounds={})   # the defaults of the optimizer options
 
 
-def _make(cls, table, where, path, allowed=None):
-    if not isinstance(table, dict):
-        raise ValueError(f"calibration file {path}: [{where}] must be a table")
-    names = allowed or [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(table) - set(names))
-    if unknown:
-        raise ValueError(f"calibration file {path}: [{where}] unknown key(s) {', '.join(unknown)}; "
-                         f"valid keys: {', '.join(names)}")
-    try:
-        return cls(**table)
-    except TypeError as exc:
-        raise ValueError(f"calibration file {path}: [{where}]: {exc}") from None
+@dataclass(frozen=True, kw_only=True)
+class BranchFitConfig:
+    """``[shear.fit]`` / ``[elongation.fit]``: one branch of the flow-dependent model."""
+
+    #: Orientation model of the registry.
+    model: str
+    #: Fitted parameters: name -> ``[low, high]`` (dimensionless).
+    bounds: dict
+    #: Parameters held fixed: name -> value (dimensionless).
+    fixed: dict = field(default_factory=dict)
+    #: Components of A in the misfit; default all.
+    components: list | None = None
+    #: Weights (-) of the misfit per component (list) or per name (table).
+    weights: list | dict | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class BranchConfig:
+    """``[shear]`` / ``[elongation]``: the curves and the fit of one branch."""
+
+    #: The branch's curves.
+    data: DataConfig
+    #: The branch's fit.
+    fit: BranchFitConfig
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlowDependentConfig:
+    """``[flow_dependent]``: the shape factor and the optimizer options of both branches."""
+
+    #: Fiber shape factor xi (-).
+    xi: float = 1.0
+    #: Closure approximation.
+    closure: str = _FIT.closure
+    #: Random seed of the optimizer.
+    seed: int = _FIT.seed
+    #: Population size (-) of the optimizer.
+    popsize: int = _FIT.popsize
+    #: Largest number (-) of optimizer generations.
+    maxiter: int = _FIT.maxiter
+    #: Relative convergence tolerance (-) of the optimizer.
+    tol: float = _FIT.tol
+    #: Parameter uncertainty: ``profile`` or ``none``.
+    uncertainty: str = _FIT.uncertainty
+    #: Fit every curve alone too.
+    per_curve: bool = _FIT.per_curve
+
+
+@dataclass(frozen=True, kw_only=True)
+class CalibrationFile:
+    """A calibration file: ``[data]`` + ``[fit]``, or ``[flow_dependent]`` + ``[shear.*]`` + ``[elongation.*]``."""
+
+    #: ``[data]`` table (one registry model).
+    data: DataConfig | None = None
+    #: ``[fit]`` table (one registry model).
+    fit: FitConfig | None = None
+    #: ``[flow_dependent]`` table.
+    flow_dependent: FlowDependentConfig | None = None
+    #: ``[shear.data]`` and ``[shear.fit]`` (flow-dependent).
+    shear: BranchConfig | None = None
+    #: ``[elongation.data]`` and ``[elongation.fit]`` (flow-dependent).
+    elongation: BranchConfig | None = None
 
 
 def load_curves(data: DataConfig, base: Path, where="data"):
@@ -105,44 +172,35 @@ def run_config(path, out_dir, runner=None) -> dict:
     path = Path(path)
     if not path.exists():
         raise ValueError(f"calibration file {path} does not exist")
-    cfg = read_toml(path, "calibration file")
     base = path.parent
     if Path(out_dir).resolve() == base.resolve():
         raise ValueError(f"calibration file {path}: out_dir {out_dir} is the folder of the calibration file; "
                          "outputs go to a separate folder, never into the inputs")
-    if "flow_dependent" in cfg:
-        unknown = sorted(set(cfg) - {"flow_dependent", "shear", "elongation"})
-        if unknown:
-            raise ValueError(f"calibration file {path}: unknown table(s) {', '.join(unknown)}; a flow-dependent "
-                             "calibration has [flow_dependent], [shear.data/fit], [elongation.data/fit]")
-        fd = dict(cfg["flow_dependent"])
-        bad = sorted(set(fd) - {"xi", *_OPTIONS})
-        if bad:
-            raise ValueError(f"calibration file {path}: [flow_dependent] unknown key(s) {', '.join(bad)}; "
-                             f"valid keys: xi, {', '.join(_OPTIONS)}")
-        opts = FitConfig(model="rsc", bounds={}, **{k: v for k, v in fd.items() if k != "xi"}).kwargs()
+    cfg = load_config(path, CalibrationFile, kind="calibration file").value
+    if cfg.flow_dependent is not None:
+        if cfg.data is not None or cfg.fit is not None:
+            raise ValueError(f"calibration file {path}: a flow-dependent calibration has [flow_dependent], "
+                             "[shear.data/fit], [elongation.data/fit]; [data] and [fit] are for one model")
+        fd = cfg.flow_dependent
         branches, curves = {}, {}
         for b in ("shear", "elongation"):
-            t = cfg.get(b)
-            if not isinstance(t, dict) or set(t) != {"data", "fit"}:
+            t = getattr(cfg, b)
+            if t is None:
                 raise ValueError(f"calibration file {path}: needs [{b}.data] and [{b}.fit] tables (only those)")
-            curves[b] = load_curves(_make(DataConfig, t["data"], f"{b}.data", path), base, f"{b}.data")
-            f = _make(FitConfig, t["fit"], f"{b}.fit", path,
-                      allowed=("model", "bounds", "fixed", "components", "weights"))
+            curves[b] = load_curves(t.data, base, f"{b}.data")
+            f = t.fit
             branches[b] = {"model": f.model, "fit": f.bounds, "fixed": f.fixed, "components": f.components,
                            "weights": f.weights}
+        opts = {k: getattr(fd, k) for k in _OPTIONS[1:]}
+        opts["uncertainty"] = None if fd.uncertainty == "none" else fd.uncertainty
         out = fit_flow_dependent(curves["shear"], curves["elongation"], shear=branches["shear"],
-                                 elongation=branches["elongation"], xi=float(fd.get("xi", 1.0)), out_dir=out_dir,
-                                 stem=path.stem, runner=runner, **{k: v for k, v in opts.items() if k in _OPTIONS[1:]},
-                                 closure=opts["closure"])
+                                 elongation=branches["elongation"], xi=float(fd.xi), out_dir=out_dir,
+                                 stem=path.stem, runner=runner, **opts, closure=fd.closure)
         return {"files": out["files"], "params": out["params"], "wall_time_s": out["wall_time_s"]}
-    unknown = sorted(set(cfg) - {"data", "fit"})
-    if unknown or "fit" not in cfg or "data" not in cfg:
+    if cfg.fit is None or cfg.data is None or cfg.shear is not None or cfg.elongation is not None:
         raise ValueError(f"calibration file {path}: needs exactly the tables [data] and [fit] "
-                         "(or [flow_dependent], [shear.*], [elongation.*])"
-                         + (f"; unknown: {', '.join(unknown)}" if unknown else ""))
-    data = _make(DataConfig, cfg["data"], "data", path)
-    fit = _make(FitConfig, cfg["fit"], "fit", path)
+                         "(or [flow_dependent], [shear.*], [elongation.*])")
+    data, fit = cfg.data, cfg.fit
     curves = load_curves(data, base)
     try:
         res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, **fit.kwargs())

@@ -25,34 +25,68 @@ and ``DIR/workflow.json``: each stage's result and time.
 import dataclasses
 import json
 import time
-import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from moldfiber.pipeline.config import load_config
+
 __all__ = ["run_workflow"]
 
-_TABLES = {"dem": {"shear", "elongation"}, "fit": {"closure", "shear", "elongation", "popsize", "seed"},
-           "case": {"file", "size"}}
+@dataclass(frozen=True, kw_only=True)
+class WorkflowDem:
+    """``[dem]``: the DEM virtual-test case files."""
+
+    #: DEM case file of the virtual shear test, relative to the workflow file.
+    shear: str
+    #: DEM case file of the virtual elongation test, relative to the workflow file.
+    elongation: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class WorkflowFit:
+    """``[fit]``: the fit of the flow-dependent model's sets (:func:`fit_flow_dependent`)."""
+
+    #: Closure approximation of the fitted model.
+    closure: str = "ibof"
+    #: Shear branch: ``{ model = ..., fit = { name = [low, high] } }`` (bounds dimensionless); default pARD-RSC.
+    shear: dict | None = None
+    #: Elongation branch, as ``shear``; default Folgar-Tucker.
+    elongation: dict | None = None
+    #: Population size (-) of the optimizer; default the fit's.
+    popsize: int | None = None
+    #: Random seed of the optimizer; default the fit's.
+    seed: int | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class WorkflowCaseTable:
+    """``[case]``: the part simulation that uses the fitted sets."""
+
+    #: Case file, relative to the workflow file.
+    file: str
+    #: Mesh size override (m).
+    size: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Workflow:
+    """A workflow file."""
+
+    #: ``[dem]`` table.
+    dem: WorkflowDem
+    #: ``[fit]`` table.
+    fit: WorkflowFit = WorkflowFit()
+    #: ``[case]`` table.
+    case: WorkflowCaseTable
 
 
 def _load(path):
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"workflow file {path} does not exist")
-    cfg = tomllib.loads(path.read_text())
-    for t in cfg:
-        if t not in _TABLES:
-            raise ValueError(f"workflow file {path}: unknown table [{t}]; valid: {', '.join(sorted(_TABLES))}")
-        bad = set(cfg[t]) - _TABLES[t]
-        if bad:
-            raise ValueError(f"workflow file {path}: unknown key(s) {sorted(bad)} in [{t}]; "
-                             f"valid: {', '.join(sorted(_TABLES[t]))}")
-    for t, keys in (("dem", ("shear", "elongation")), ("case", ("file",))):
-        for k in keys:
-            if k not in cfg.get(t, {}):
-                raise ValueError(f"workflow file {path}: [{t}] needs {k!r}")
-    return path, cfg
+    return path, load_config(path, Workflow, kind="workflow file").value
 
 
 def _velocity_gradient(flow):
@@ -95,28 +129,29 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     summary = {"workflow": str(path), "stages": {}}
     curves = {}
     for kind in ("shear", "elongation"):
-        curves[kind], summary["stages"][f"dem_{kind}"] = _dem_stage(base / cfg["dem"][kind], out / f"dem_{kind}", kind)
+        curves[kind], summary["stages"][f"dem_{kind}"] = _dem_stage(base / getattr(cfg.dem, kind), out / f"dem_{kind}",
+                                                                    kind)
     xi_s, xi_e = summary["stages"]["dem_shear"]["xi"], summary["stages"]["dem_elongation"]["xi"]
     if abs(xi_s - xi_e) > 1e-9:
         raise ValueError(f"workflow file {path}: the shear and elongation DEM cases have fibers of other shape "
                          f"factors ({xi_s:.6f}, {xi_e:.6f}); the flow-dependent model has one xi")
-    fit = cfg.get("fit", {})
-    kw = {k: fit[k] for k in ("popsize", "seed") if k in fit}
+    fit = cfg.fit
+    kw = {k: getattr(fit, k) for k in ("popsize", "seed") if getattr(fit, k) is not None}
     t0 = time.perf_counter()
-    res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.get("shear")),
-                             elongation=_bounds(fit.get("elongation")), xi=xi_s, closure=fit.get("closure", "ibof"),
+    res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.shear),
+                             elongation=_bounds(fit.elongation), xi=xi_s, closure=fit.closure,
                              out_dir=out / "calibration", **kw)
     params_file = res["files"]["toml"]
     summary["stages"]["calibration"] = {
         "params": res["params"], "file": params_file, "wall_time_s": time.perf_counter() - t0,
         "rms": {"shear": res["shear"].rms, "elongation": res["elongation"].rms},
         "uncertainty": {"shear": res["shear"].uncertainty, "elongation": res["elongation"].uncertainty}}
-    case = load_case(base / cfg["case"]["file"])
+    case = load_case(base / cfg.case.file)
     if case.orientation is None:
-        raise ValueError(f"workflow file {path}: the case {cfg['case']['file']} has no [orientation] table")
+        raise ValueError(f"workflow file {path}: the case {cfg.case.file} has no [orientation] table")
     mesh = case.mesh
-    if "size" in cfg["case"]:
-        mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg["case"]["size"])})
+    if cfg.case.size is not None:
+        mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg.case.size)})
     case = dataclasses.replace(case, mesh=mesh, orientation=dataclasses.replace(
         case.orientation, model="flow_dependent", params={"material": params_file}))
     t0 = time.perf_counter()
