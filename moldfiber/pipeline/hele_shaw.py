@@ -138,7 +138,7 @@ class HeleShaw(Solver):
         orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields, stage) if orient else
                        "not computed: the case has no [orientation] table")
         extras = {
-            "hele_shaw": {"flow_rate_m3s": res.flow_rate_m3s, "unfilled_regions": res.unfilled_regions,
+            "hele_shaw": {"flow_rate_m3s": res.flow_rate, "unfilled_regions": res.unfilled_regions,
                           "solve_time_s": res.solve_time_s, "kinematics_time_s": res.kinematics_time_s},
             "weld_lines": _weld_summary(meeting, weld)}
         summary = Summary(

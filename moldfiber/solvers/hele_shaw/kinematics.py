@@ -1,68 +1,14 @@
 """One fill step as the orientation transport sees it: the :class:`FillStep` and how it is built."""
 
 import time
-from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
 from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.solvers.hele_shaw.gapwise import gap_averaged_shear_rate, layer_kinematics, nodal_average
+from moldfiber.solvers.record import FillStep
 
 __all__ = ["FillStep", "step_kinematics"]
-
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class FillStep:
-    """State of one step, valid over ``[time, time + dt)``; arrays are nodes first, then layers.
-
-    ``filled`` nodes are full; ``wet`` nodes are full or partly filled (the
-    kinematics are set on wet nodes and are zero elsewhere).
-
-    The layer fields ``u``, ``L`` and ``mz`` are computed on first access
-    (a step nobody asks them of costs no layer kinematics: frames, probes
-    and the orientation transport read them only on their own steps); they
-    are None when the fill runs without kinematics.
-    """
-
-    index: int
-    time: float  # s
-    dt: float  # s
-    fill: np.ndarray  # (n,) fill fraction at the step start
-    filled: np.ndarray  # (n,) bool
-    wet: np.ndarray  # (n,) bool
-    pressure: np.ndarray  # (n,) Pa
-    grad_p: np.ndarray  # (n, 2) Pa/m
-    q: np.ndarray  # (n, 2) m^2/s, flow per unit width
-    dq: np.ndarray  # (n, 2, 2) m/s, recovered dq_a/dx_b
-    z: np.ndarray  # (n, k) m, layer positions
-    shear_rate_avg: np.ndarray  # (n,) 1/s, gap-averaged
-    gate_pressure: float  # Pa
-    flow_rate: float  # m^3/s
-    temperature: np.ndarray | None = None  # (n, k) K, layer temperatures at the step start (thermal fills)
-    frozen: np.ndarray | None = None  # (n, k) bool, layers below the no-flow temperature (thermal fills)
-    phase: str = "fill"  # "fill" or "pack" (thermal fills: packing and holding after the fill)
-    layers: object = field(default=None, repr=False)  # () -> (u, L, mz), called once on first access
-
-    @cached_property
-    def _layer_fields(self):
-        return self.layers() if self.layers is not None else (None, None, None)
-
-    @property
-    def u(self) -> np.ndarray | None:
-        """(n, k, 3) m/s, layer velocities."""
-        return self._layer_fields[0]
-
-    @property
-    def L(self) -> np.ndarray | None:
-        """(n, k, 3, 3) 1/s, ``L[..., i, j] = du_i/dx_j``."""
-        return self._layer_fields[1]
-
-    @property
-    def mz(self) -> np.ndarray | None:
-        """(n, k) Manas-Zloczower number (unclipped; 0.5 where L = 0)."""
-        return self._layer_fields[2]
-
 
 
 def step_kinematics(k, t, dt, f, full, p, S, t_el, grads, area, b_node, zeta, tab, st, p_gate, total, n, ops,

@@ -10,13 +10,13 @@ returns a :class:`FillResult` with the histories.
 import logging
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from moldfiber.solvers.hele_shaw import front as fr
 from moldfiber.solvers.hele_shaw.gapwise import gradient_operator, incidence_matrix, layer_positions
-from moldfiber.solvers.hele_shaw.kinematics import FillStep, step_kinematics
+from moldfiber.solvers.hele_shaw.kinematics import step_kinematics
 from moldfiber.solvers.hele_shaw.fluidity import (
     PatternAssembler,
     element_matrices,
@@ -27,6 +27,7 @@ from moldfiber.solvers.hele_shaw.linsolve import LinearSolver
 from moldfiber.solvers.hele_shaw.pressure import picard_pressure
 from moldfiber.solvers.hele_shaw.packing import PackingSettings, pack
 from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess, ThermalState
+from moldfiber.solvers.record import FillResult, FillStep
 
 logger = logging.getLogger(__name__)
 
@@ -68,33 +69,6 @@ class FillSettings:
     picard_max: int = 50
     kinematics: bool = True
     max_steps: int = 100000
-
-
-@dataclass(kw_only=True, eq=False)
-class FillResult:
-    """Histories and final fields of a fill."""
-
-    time_s: list = field(default_factory=list)
-    gate_pressure_Pa: list = field(default_factory=list)
-    flow_rate_m3s: list = field(default_factory=list)
-    injected_m3: list = field(default_factory=list)
-    filled_m3: list = field(default_factory=list)
-    fill_time: np.ndarray = None  # (n,) s, NaN where never filled
-    fill: np.ndarray = None  # (n,) final fill fraction
-    fill_time_s: float = float("nan")
-    filled_fraction: float = 0.0
-    short_shot: bool = False
-    unfilled_regions: list = field(default_factory=list)
-    n_solves: int = 0
-    n_steps: int = 0
-    solve_time_s: float = 0.0
-    kinematics_time_s: float = 0.0
-    thermal_time_s: float = 0.0
-    max_mass_error: float = 0.0
-    max_pressure_Pa: float = 0.0
-    thermal: ThermalState | None = None  # thermal fills: final temperatures and the energy balance
-    packing: dict | None = None  # packing history (:func:`.packing.pack`)
-    packing_time_s: float = 0.0
 
 
 def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None, max_pressure=np.inf,
@@ -283,9 +257,9 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
         res.max_mass_error = max(res.max_mass_error, err)
         res.time_s.append(t - dt)
         res.gate_pressure_Pa.append(p_gate)
-        res.flow_rate_m3s.append(total)
-        res.injected_m3.append(injected)
-        res.filled_m3.append(vol)
+        res.flow_rate.append(total)
+        res.injected.append(injected)
+        res.filled.append(vol)
         bar.update(min(vol / V.sum() * 100, 100.0) - bar.n)   # round-off would overshoot 100 %
     bar.close()
     if state is not None:

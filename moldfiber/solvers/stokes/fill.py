@@ -37,18 +37,19 @@ fastest in the core, reaches the front and turns to the walls.
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.solvers.hele_shaw import front as fr
 from moldfiber.solvers.stokes.flow import StokesSystem, picard
+from moldfiber.solvers.record import FillResult, FillStep
 from moldfiber.solvers.stokes.geometry import Geometry, melt_inflow, nodal_kinematics
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["StokesSettings", "StokesStep", "StokesFillResult", "stokes_fill", "DOMAINS"]
+__all__ = ["StokesSettings", "stokes_fill", "DOMAINS"]
 
 DOMAINS = ("auto", "melt", "cavity")
 
@@ -97,54 +98,6 @@ class StokesSettings:
     domain: str = "auto"
 
 
-@dataclass(frozen=True, kw_only=True, eq=False)
-class StokesStep:
-    """One step, valid over ``[time, time + dt)``: the Hele-Shaw step's contract with one "layer".
-
-    Nodal fields are in the part's x, y, z frame (a section has ``u_y = 0``, ``L[:, :, 1, :] = 0``).
-    """
-
-    index: int
-    time: float  # s
-    dt: float  # s
-    fill: np.ndarray  # (n,) fill fraction at the step start
-    filled: np.ndarray  # (n,) bool
-    wet: np.ndarray  # (n,) bool, full or partly filled
-    pressure: np.ndarray  # (n,) Pa
-    u: np.ndarray  # (n, 1, 3) m/s
-    L: np.ndarray  # (n, 1, 3, 3) 1/s, L[..., i, j] = du_i/dx_j
-    mz: np.ndarray  # (n, 1) Manas-Zloczower number (unclipped; 0.5 where L = 0)
-    gate_pressure: float  # Pa
-    flow_rate: float  # m^3/s (3D) or m^2/s per unit width (section)
-    velocity_dofs: np.ndarray = field(repr=False)  # (Nu,) the P2 solution
-
-
-@dataclass(kw_only=True, eq=False)
-class StokesFillResult:
-    """Histories and final fields of a Stokes fill."""
-
-    time_s: list = field(default_factory=list)
-    gate_pressure_Pa: list = field(default_factory=list)
-    flow_rate: list = field(default_factory=list)
-    injected: list = field(default_factory=list)
-    filled: list = field(default_factory=list)
-    fill_time: np.ndarray = None
-    fill: np.ndarray = None
-    fill_time_s: float = float("nan")
-    filled_fraction: float = 0.0
-    short_shot: bool = False
-    n_steps: int = 0
-    n_solves: int = 0
-    linear_iterations: int = 0
-    unknowns: int = 0
-    solve_time_s: float = 0.0
-    kinematics_time_s: float = 0.0
-    wall_time_s: float = 0.0
-    max_mass_error: float = 0.0
-    max_pressure_Pa: float = 0.0
-    max_linear_residual: float = 0.0  # relative residual of the GMRES or MINRES solves (0: direct)
-
-
 def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callback=None, progress=False):
     """Fill ``cav`` at a set rate with a generalized-Newtonian melt (isothermal Stokes, two phases).
 
@@ -156,7 +109,7 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
         Injection rate: m^3/s in 3D, m^2/s per unit width for a section.
     settings : StokesSettings
     callback : callable, optional
-        Called with each :class:`StokesStep`.
+        Called with each :class:`moldfiber.solvers.record.FillStep` (one layer).
     progress : bool
         tqdm bar of the filled fraction.
     """
@@ -178,7 +131,7 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
     f = np.zeros(n)
     fill_time = np.full(n, np.nan)
     active = np.ones(n, dtype=bool)
-    res = StokesFillResult(unknowns=S.Nu + S.Np)
+    res = FillResult(unknowns=S.Nu + S.Np)
     gate_nodes = cav.gate_nodes()
     newtonian = viscosity.law == "newtonian"
     gmin = st.min_shear_rate
@@ -248,9 +201,10 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
             if callback is not None:
                 tk = time.perf_counter()
                 u3, L3 = nodal_kinematics(geo, S, cav, sol.u, f)
-                step = StokesStep(index=k, time=time_s, dt=dt, fill=f.copy(), filled=full, wet=f > 0,
-                                  pressure=sol.p.copy(), u=u3[:, None, :], L=L3[:, None], mz=manas_zloczower(L3)[:, None],
-                                  gate_pressure=p_gate, flow_rate=flow_rate, velocity_dofs=sol.u)
+                fields = (u3[:, None, :], L3[:, None], manas_zloczower(L3)[:, None])
+                step = FillStep(index=k, time=time_s, dt=dt, fill=f.copy(), filled=full, wet=f > 0,
+                                pressure=sol.p.copy(), gate_pressure=p_gate, flow_rate=flow_rate,
+                                layers=lambda fields=fields: fields, velocity_dofs=sol.u)
                 res.kinematics_time_s += time.perf_counter() - tk
                 callback(step)
             f, theta = fr.advance(f, V, Q, dt, geo.W, active)
