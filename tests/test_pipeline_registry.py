@@ -190,6 +190,27 @@ def test_run_refuses_a_folder_with_earlier_results_unless_overwrite(tmp_path, ca
     assert json.loads((out / "run.json").read_text())["case"] == str(other)
 
 
+def test_a_failed_run_leaves_a_marker_only_when_it_wrote_files(tmp_path):
+    out = tmp_path / "out"
+    bad = _write(tmp_path, STRIP.replace("mu = 500.0", "mu = -5.0"), "bad.toml")
+    with pytest.raises(ValueError, match="mu must be positive"):
+        run_case(bad, out, progress=False)
+    assert not (out / "run.json").exists()          # nothing written: the folder is free again
+    strip = _write(tmp_path, STRIP)
+
+    def fail(step):
+        if step.fill.mean() > 0.8:   # after the frames at 1/3 and 2/3 of the volume
+            raise RuntimeError("stop at 80 %")
+
+    with pytest.raises(RuntimeError, match="stop at 80 %"):
+        run_case(strip, out, progress=False, on_step=[fail])
+    assert list(out.glob("fill_*.vtu"))
+    with pytest.raises(ValueError, match="holds an unfinished run of this case"):
+        run_case(strip, out, progress=False)
+    s = run_case(strip, out, progress=False, overwrite=True)
+    assert s["filled_fraction"] == pytest.approx(1.0) and len(list(out.glob("fill_*.vtu"))) == 3
+
+
 def test_version(capsys):
     with pytest.raises(SystemExit) as ex:
         main(["--version"])

@@ -13,8 +13,9 @@ does not use.
 
 ``run_case(case_path, out_dir)`` runs the case into ``out_dir`` and writes
 ``summary.json`` (the keys of :mod:`moldfiber.pipeline.summary`), the VTK
-series of the fill and the solver's other outputs, and last a ``run.json``
-marker (:mod:`moldfiber.pipeline.run_folder`).
+series of the fill and the solver's other outputs, and a ``run.json`` marker
+(:mod:`moldfiber.pipeline.run_folder`): a folder that holds another run is
+refused unless ``overwrite`` is given.
 """
 
 import dataclasses
@@ -88,7 +89,11 @@ def run_case(case_path, out_dir, *, progress=True, on_step=(), overwrite=False) 
     case = case_path if isinstance(case_path, Case) else load_case(case_path)
     solver = _check(case)
     out = Path(out_dir)
-    before = run_folder.prepare(out, case.path, overwrite=overwrite)
-    summary = solver.run(case, out, progress=progress, on_step=on_step).write(out)
+    before = run_folder.prepare(out, case.path, version=__version__, overwrite=overwrite)
+    try:
+        summary = solver.run(case, out, progress=progress, on_step=on_step).write(out)
+    except BaseException:
+        run_folder.abandon(out, before)
+        raise
     run_folder.finish(out, case.path, before, version=__version__)
     return summary
