@@ -14,9 +14,12 @@ above each field, with the unit in the text.
 """
 
 import dataclasses
+import numbers
 import types
 import typing
 from pathlib import Path
+
+import numpy as np
 
 from moldfiber.io.materials import read_toml
 
@@ -61,17 +64,20 @@ _NAMES = {bool: "a boolean", int: "an integer", float: "a number", str: "a strin
 
 
 def _matches(value, tp) -> bool:
+    """Whether ``value`` fits ``tp`` (numpy scalars and arrays count, for mappings built in Python)."""
     origin = typing.get_origin(tp) or tp
     if tp is typing.Any:
         return True
+    if isinstance(value, (bool, np.bool_)):
+        return origin is bool
     if origin is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
+        return isinstance(value, numbers.Real)
     if origin is int:
-        return isinstance(value, int) and not isinstance(value, bool)
+        return isinstance(value, numbers.Integral)
     if origin is Path:
         return isinstance(value, (str, Path))
-    if origin is tuple:
-        return isinstance(value, (list, tuple))
+    if origin in (list, tuple):
+        return isinstance(value, (list, tuple, np.ndarray))
     return isinstance(value, origin)
 
 
@@ -85,7 +91,7 @@ def _convert(value, tp, where, kind, path, given, prefix):
                 return Path(value)
             if (typing.get_origin(t) or t) is tuple:
                 return tuple(value)
-            return value
+            return value   # kept as given: an integer for a float field stays an int
     want = " or ".join(_NAMES.get(typing.get_origin(t) or t, getattr(t, "__name__", str(t)))
                        for t in _options(tp) if t is not type(None))
     raise ConfigError(f"{kind} {path}: {where} must be {want}, got {value!r}")
