@@ -10,6 +10,7 @@ At build time this file generates ``docs/_generated/`` (gitignored):
 The modules of the API reference are listed in ``api_modules.txt`` (one per line).
 """
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -37,6 +38,7 @@ extensions = [
     "numpydoc",
     "myst_parser",
     "casefile",
+    "docstring_warnings",  # docstring warnings of the API reference do not fail the build
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -46,8 +48,8 @@ myst_heading_anchors = 3
 
 # --- API reference from docstrings ---------------------------------------------------------
 # Docstrings of code under active development must not break the build: numpydoc validation off,
-# no class-member tables, autodoc's import failures and duplicate-object notes are not errors.
-# The hand-written pages are held to -W in full.
+# no class-member tables, autodoc's import failures are not errors, and the docstring_warnings
+# extension drops warnings located in docstrings. The hand-written pages are held to -W in full.
 numpydoc_validation_checks = set()
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
@@ -58,13 +60,8 @@ autodoc_typehints = "none"
 autodoc_mock_imports = []
 autosummary_generate = False
 suppress_warnings = [
-    "autodoc",            # a module that fails to import, a docstring autodoc cannot parse
+    "autodoc",            # a module that fails to import (reported by _api_page below)
     "autodoc.import_object",
-    "docutils",           # rst formatting slips inside docstrings of code we do not own
-    "ref.python",         # more than one target for a cross-reference inside a docstring
-    "duplicate_declaration.py",
-    "misc.highlighting_failure",
-    "myst.header",
 ]
 nitpicky = False
 
@@ -81,6 +78,13 @@ def _api_page():
         # every other module documents only what it defines, so each object appears once.
         opts = [] if m == "moldfiber" else ["   :ignore-module-all:"]
         lines += [m, "-" * len(m), "", f".. automodule:: {m}", *opts, ""]
+    for m in mods:
+        try:
+            ok = importlib.util.find_spec(m) is not None
+        except ImportError:
+            ok = False
+        if not ok:
+            print(f"conf.py: API module {m} (docs/api_modules.txt) is not importable", file=sys.stderr)
     out = DOCS / "_generated" / "api.rst"
     out.parent.mkdir(exist_ok=True)
     text = "\n".join(lines) + "\n"

@@ -260,6 +260,17 @@ def field_docs(cls, strict, warn, keys=None):
     return out
 
 
+def rst_safe(text):
+    """Docstring prose made safe for an rst table cell: ``literals`` and :roles:`x` kept,
+    ``|``, ``*`` and a trailing ``_`` escaped elsewhere (``|A - B|`` is a norm, not a substitution)."""
+    parts = re.split(r"(``.+?``|(?::[\w.]+)+:`[^`]+`)", str(text))
+    for k in range(0, len(parts), 2):
+        p = parts[k].replace("\\", "\\\\")
+        p = re.sub(r"([|*])", r"\\\1", p)
+        parts[k] = re.sub(r"(\w)_(?=\W|$)", r"\1\\_", p)
+    return "".join(parts)
+
+
 def _cell(text):
     return " ".join(str(text).split()) or " "
 
@@ -342,9 +353,9 @@ def page(spec, strict=False, warn=_warn_default):
         if how:
             lines += [f"*{how.capitalize()}.*", ""]
         if table_doc and table_doc != summary:
-            lines += [table_doc, ""]
+            lines += [rst_safe(table_doc), ""]
         if summary:
-            lines += [summary, ""]
+            lines += [rst_safe(summary), ""]
         hints = _hints(cls)
         keys = [f.name for f in dataclasses.fields(cls)
                 if f.init and not (not name and f.name in spec.get("exclude", ()))
@@ -354,7 +365,8 @@ def page(spec, strict=False, warn=_warn_default):
         for f in dataclasses.fields(cls):
             if f.name not in keys:
                 continue
-            rows.append((f"``{f.name}``", type_name(hints.get(f.name)), default_of(f), docs.get(f.name, "")))
+            rows.append((f"``{f.name}``", type_name(hints.get(f.name)), default_of(f),
+                         rst_safe(docs.get(f.name, ""))))
         lines += _list_table(rows, ("key", "type", "default", "description (unit)"))
         lines += [f"Dataclass: :class:`{cls.__module__}.{cls.__qualname__}`.", ""]
     return "\n".join(lines) + "\n"
