@@ -355,7 +355,7 @@ then the profile uncertainty of each parameter. Set-up: `tests/test_calibrate.py
 
 ![calibration]({png})
 
-{_table(("parameter", "true", "fitted", "sigma", "profile interval", "|fitted - true| / sigma"), rows)}
+{_table(("parameter", "true", "fitted", "sigma", "profile interval", "abs(fitted - true) / sigma"), rows)}
 
 RMS misfit {r.rms:.4f} (noise of a symmetric traceless tensor: {0.005 * np.sqrt(2 / 3):.4f}); {r.n_evals} model evaluations.
 """
