@@ -333,6 +333,9 @@ def page(spec, strict=False, warn=_warn_default):
         lines += [f"The loader's own description (:mod:`{spec['module']}`) lists every table, "
                   "including any that have no dataclass yet:", "",
                   f".. automodule:: {spec['module']}", "   :no-members:", "   :no-index:", ""]
+    if not tables:
+        lines += ["No configuration dataclass describes this file yet: the description above is the "
+                  "reference.", ""]
     if spec["slug"] == "case":
         solvers = _solver_tables()
         if solvers:
