@@ -37,18 +37,19 @@ from pathlib import Path
 
 # The file formats documented: edit this table when a loader gains or moves a root dataclass.
 # slug: output file; root: "module:Class" candidates, tried in order (a bare class name is searched
-# for in every module of moldfiber.pipeline); tables: fallback table -> "module:Class";
+# for in every module of moldfiber.pipeline; "module:*" takes the one dataclass of that module that
+# has table fields and is no other's table); tables: fallback table -> "module:Class";
 # exclude: root fields that are not TOML keys.
 ROOTS = [
     dict(slug="case", title="Part case (``moldfiber run``)",
          intro="A part case: mesh, material, process, numerics, orientation and output. "
                "Complete examples: ``cases/plate.toml``, ``cases/plate_thermal.toml``, "
                "``cases/plate_section.toml``.",
-         root=["moldfiber.pipeline.case:Case", "Case"], exclude={"path"}),
+         root=["moldfiber.pipeline.case:Case", "Case", "moldfiber.pipeline.case:*"], exclude={"path"}),
     dict(slug="dem", title="DEM virtual test (``moldfiber dem``)",
          intro="A virtual shear or planar-elongation test of a fiber RVE. "
                "Examples: ``cases/dem/*.toml``.",
-         root=["moldfiber.pipeline.dem:DemCase", "DemCase", "DEMCase", "VirtualTest"],
+         root=["moldfiber.pipeline.dem:DemCase", "DemCase", "DEMCase", "moldfiber.pipeline.dem:*"],
          tables={"fiber": "moldfiber.solvers.dem.params:FiberSpec",
                  "interactions": "moldfiber.solvers.dem.params:InteractionParams",
                  "control": "moldfiber.solvers.dem.simulate:StepControl"},
@@ -56,12 +57,13 @@ ROOTS = [
     dict(slug="workflow", title="Workflow (``moldfiber workflow``)",
          intro="The whole chain: DEM tests, the fit of the flow-dependent model, the part case. "
                "Example: ``cases/workflow/plate_chain.toml``.",
-         root=["moldfiber.pipeline.workflow:Workflow", "Workflow", "WorkflowConfig"],
+         root=["moldfiber.pipeline.workflow:Workflow", "WorkflowConfig", "moldfiber.pipeline.workflow:*"],
          module="moldfiber.pipeline.workflow", exclude={"path"}),
     dict(slug="calibration", title="Calibration (``moldfiber calibrate``)",
          intro="A fit of orientation-model parameters to A(t) curves. "
                "Examples: ``cases/calibration/*.toml``.",
-         root=["moldfiber.pipeline.calibrate:Calibration", "Calibration", "CalibrationConfig"],
+         root=["moldfiber.pipeline.calibrate:Calibration", "CalibrationConfig",
+               "moldfiber.pipeline.calibrate:*"],
          tables={"data": "moldfiber.pipeline.calibrate:DataConfig",
                  "fit": "moldfiber.pipeline.calibrate:FitConfig"},
          module="moldfiber.pipeline.calibrate", exclude={"path"}),
@@ -91,7 +93,10 @@ def _pipeline_modules():
 
 
 def _resolve(spec):
-    """A class from ``module:Class``, or a bare class name searched for in moldfiber.pipeline."""
+    """A class from ``module:Class``, ``module:*`` (the module's root dataclass, see
+    :func:`_auto_root`), or a bare class name searched for in moldfiber.pipeline."""
+    if spec.endswith(":*"):
+        return _auto_root(spec[:-2])
     if ":" in spec:
         mod, name = spec.split(":")
         try:
@@ -103,6 +108,19 @@ def _resolve(spec):
         if dataclasses.is_dataclass(obj):
             return obj
     return None
+
+
+def _auto_root(modname):
+    """The one dataclass in ``modname``'s namespace that has table fields and is no other's table."""
+    try:
+        mod = importlib.import_module(modname)
+    except ImportError:
+        return None
+    dcs = {obj for obj in vars(mod).values() if isinstance(obj, type) and dataclasses.is_dataclass(obj)}
+    tables = {c: {_unwrap(t)[0] for t in _hints(c).values()} - {None} for c in dcs}
+    used = set().union(*tables.values()) if tables else set()
+    roots = [c for c, t in tables.items() if t and c not in used]
+    return roots[0] if len(roots) == 1 else None
 
 
 def _unwrap(tp):
