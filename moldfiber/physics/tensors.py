@@ -11,24 +11,46 @@ import numpy as np
 
 from moldfiber.jit import jit, pjit, prange
 
-#: Voigt order of the 6 packed components of a symmetric tensor.
+#: Kernel order of the 6 packed components of a symmetric tensor (Voigt): 11, 22, 33, 23, 13, 12.
 VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+#: Row and column indices of :data:`VOIGT` as integer arrays (for numba kernels).
+VOIGT_I = np.array([i for i, _ in VOIGT])
+VOIGT_J = np.array([j for _, j in VOIGT])
+#: Order of the six components in every CSV file moldfiber writes or reads (profiles, references,
+#: DEM orientation histories, calibration curves): 11, 22, 33, 12, 13, 23.
+FILE_ORDER = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+#: Column names of :data:`FILE_ORDER` (the reference and profile CSVs use them in lower case).
+FILE_NAMES = ("A11", "A22", "A33", "A12", "A13", "A23")
+#: ParaView's order of a symmetric tensor array (XX, YY, ZZ, XY, YZ, XZ): the VTK ``A`` point data.
+PARAVIEW_ORDER = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
+#: Index pair of each component name of :data:`FILE_NAMES` (``"A12"`` -> ``(0, 1)``).
+COMPONENT_INDEX = dict(zip(FILE_NAMES, FILE_ORDER))
+
+
+def pack_sym(A, order=VOIGT):
+    """Pack symmetric tensors (..., 3, 3) into (..., 6) in ``order`` (a tuple of index pairs)."""
+    A = np.asarray(A, dtype=float)
+    return np.stack([A[..., i, j] for i, j in order], axis=-1)
+
+
+def unpack_sym(a6, order=VOIGT):
+    """Unpack (..., 6) components in ``order`` into symmetric (..., 3, 3) tensors."""
+    a6 = np.asarray(a6, dtype=float)
+    A = np.empty(a6.shape[:-1] + (3, 3))
+    for k, (i, j) in enumerate(order):
+        A[..., i, j] = a6[..., k]
+        A[..., j, i] = a6[..., k]
+    return A
 
 
 def pack6(A):
-    """Pack symmetric tensors (..., 3, 3) into (..., 6): 11, 22, 33, 23, 13, 12."""
-    A = np.asarray(A, dtype=float)
-    return np.stack([A[..., i, j] for i, j in VOIGT], axis=-1)
+    """Pack symmetric tensors (..., 3, 3) into (..., 6) Voigt components: 11, 22, 33, 23, 13, 12."""
+    return pack_sym(A, VOIGT)
 
 
 def unpack6(a6):
     """Unpack (..., 6) Voigt components into symmetric (..., 3, 3) tensors."""
-    a6 = np.asarray(a6, dtype=float)
-    A = np.empty(a6.shape[:-1] + (3, 3))
-    for k, (i, j) in enumerate(VOIGT):
-        A[..., i, j] = a6[..., k]
-        A[..., j, i] = a6[..., k]
-    return A
+    return unpack_sym(a6, VOIGT)
 
 
 @jit

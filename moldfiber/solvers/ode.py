@@ -20,65 +20,17 @@ import warnings
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from moldfiber.jit import jit, pjit, prange
-from moldfiber.physics.tensors import check_orientation_tensor, realize_field, realize_point
+from moldfiber.jit import pjit, prange
+from moldfiber.physics.tensors import check_orientation_tensor, realize_field
 from moldfiber.physics.kernels import NWORK, rate_field, rate_point
 from moldfiber.physics.kinetics import batch, check_velocity_gradient, flat_gradient, resolve
+from moldfiber.solvers.dopri import DP_A, DP_C, DP_E, dopri_point
 
 INTEGRATORS = ("dopri5", "rk4", "lsoda")
 
-# Dormand-Prince 5(4) tableau
-_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
-_A = np.array([
-    [0, 0, 0, 0, 0, 0],
-    [1 / 5, 0, 0, 0, 0, 0],
-    [3 / 40, 9 / 40, 0, 0, 0, 0],
-    [44 / 45, -56 / 15, 32 / 9, 0, 0, 0],
-    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0, 0],
-    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0],
-    [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
-])
-_E = np.array([71 / 57600, 0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
-
-
-@jit
-def dopri_trial(y, h, Lm, P, closure, flowdep, rtol, atol, K, yt, wk, lam, R):
-    """One DOPRI5 trial step of size ``h`` from ``y`` (3, 3) with ``K[0] = f(y)`` given.
-
-    Fills the stages ``K[1:7]`` and the 5th-order solution ``yt``; returns the scaled
-    error (max over the upper triangle of ``|h e| / (atol + rtol max(|y|, |yt|))``,
-    1e10 if it is not finite). Shared by the field integrator and the calibration kernel.
-    """
-    for s in range(1, 7):
-        for i in range(3):
-            for j in range(3):
-                v = y[i, j]
-                for q in range(s):
-                    v += h * _A[s, q] * K[q, i, j]
-                yt[i, j] = v
-        rate_point(yt, Lm, P, closure, flowdep, K[s], wk, lam, R)
-    err = 0.0
-    for i in range(3):
-        for j in range(i, 3):
-            e = 0.0
-            for q in range(7):
-                e += _E[q] * K[q, i, j]
-            v = abs(h * e) / (atol + rtol * max(abs(y[i, j]), abs(yt[i, j])))
-            if not v <= err:  # also catches NaN, which max() would drop
-                err = v
-    return err if np.isfinite(err) else 1e10
-
-
-@jit
-def dopri_factor(err):
-    """Step-size factor after a DOPRI5 trial of scaled error ``err`` (accepted if <= 1)."""
-    if err <= 1.0:
-        return 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
-    return max(0.1, 0.9 * err ** -0.2)
-
 
 @pjit
-def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_steps, steady_tol,
+def dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_steps, steady_tol,
                  out, stats):
     """Per-point adaptive DOPRI5 for constant L.
 
@@ -97,13 +49,12 @@ def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_st
         K = np.empty((7, 3, 3))
         y = np.empty((3, 3))
         yt = np.empty((3, 3))
+        times = np.empty(0)
+        sampled = np.empty((0, 3, 3))
+        counts = np.zeros(3, dtype=np.int64)
         for m in range(c * n // nchunk, (c + 1) * n // nchunk):
             Lm = L[m if nl > 1 else 0]
             y[:] = A0[m]
-            lmax = 0.0
-            for i in range(3):
-                for j in range(3):
-                    lmax = max(lmax, abs(Lm[i, j]))
             rate_point(y, Lm, P, closure, flowdep, K[0], wk, lam, R)
             if steady_tol > 0.0:
                 kmax = 0.0
@@ -116,31 +67,12 @@ def _dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_st
                             out[m, i, j] = y[i, j] + t_end * K[0, i, j]
                     stats[m, 4] = 1
                     continue
-            t = 0.0
-            h = min(t_end, 0.05 / lmax) if lmax > 0.0 else t_end
-            acc = 0
-            rej = 0
-            proj = 0
-            while t < t_end and acc + rej < max_steps:
-                if t + h >= t_end:
-                    h = t_end - t
-                err = dopri_trial(y, h, Lm, P, closure, flowdep, rtol, atol, K, yt, wk, lam, R)
-                if err <= 1.0:
-                    t = t_end if h >= t_end - t else t + h
-                    y[:] = yt
-                    if realize_point(y, tol_real, lam, R, wk[0]):
-                        proj += 1
-                        rate_point(y, Lm, P, closure, flowdep, K[0], wk, lam, R)
-                    else:
-                        K[0] = K[6]
-                    acc += 1
-                else:
-                    rej += 1
-                h *= dopri_factor(err)
+            t = dopri_point(y, K, Lm, P, closure, flowdep, t_end, rtol, atol, True, tol_real, max_steps,
+                            times, sampled, yt, wk, lam, R, counts)
             out[m] = y
-            stats[m, 0] = acc
-            stats[m, 1] = rej
-            stats[m, 2] = proj
+            stats[m, 0] = counts[0]
+            stats[m, 1] = counts[1]
+            stats[m, 2] = counts[2]
             stats[m, 3] = 1 if t < t_end else 0
 
 
@@ -161,9 +93,9 @@ def _dopri_shared(f, y, t_end, rtol, atol, tol_real, max_steps, counts):
         h = min(h, t_end - t)
         K = [k0]
         for s in range(1, 7):
-            K.append(f(t + _C[s] * h, y + h * sum(_A[s, q] * K[q] for q in range(s))))
-        yn = y + h * sum(_A[6, q] * K[q] for q in range(6))
-        e = h * sum(_E[q] * K[q] for q in range(7))
+            K.append(f(t + DP_C[s] * h, y + h * sum(DP_A[s, q] * K[q] for q in range(s))))
+        yn = y + h * sum(DP_A[6, q] * K[q] for q in range(6))
+        e = h * sum(DP_E[q] * K[q] for q in range(7))
         err = float(np.max(np.abs(e) / (atol + rtol * np.maximum(np.abs(y), np.abs(yn))), initial=0.0))
         if not np.isfinite(err):
             err = 1e10
@@ -280,7 +212,7 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
         pass
     elif method == "dopri5" and not callable(L):
         stats = np.zeros((Af.shape[0], 5), dtype=np.int64)
-        _dopri_field(Af, Lf, kin.P, kin.closure, kin.flowdep, t_end, rtol, atol,
+        dopri_field(Af, Lf, kin.P, kin.closure, kin.flowdep, t_end, rtol, atol,
                      realizability_tol, max_steps, float(steady_tol), y, stats)
         counts = stats[:, 2]
         info.update(steps_total=int(stats[:, 0].sum()), steps_max=int(stats[:, 0].max()),

@@ -6,16 +6,15 @@ parameter set for every member of the optimizer's population. This kernel
 takes both: ``P`` holds packed rows per point and the solution is sampled at
 ``times`` by cubic Hermite interpolation inside each accepted step (the
 step size is set by the error control, not by the data spacing). The rate is
-the same ``rate_point`` as everywhere else, and the trial step and step-size
-control are ``integrate``'s (:func:`~moldfiber.solvers.ode.dopri_trial`).
+the same ``rate_point`` as everywhere else, and the adaptive loop is the one
+DOPRI5 kernel of moldfiber (:func:`~moldfiber.solvers.dopri.dopri_point`).
 """
 
 import numpy as np
 
 from moldfiber.jit import pjit, prange
 from moldfiber.physics.kernels import NWORK, rate_point
-from moldfiber.solvers.ode import dopri_factor, dopri_trial
-from moldfiber.physics.tensors import realize_point
+from moldfiber.solvers.dopri import dopri_point
 
 
 @pjit
@@ -39,58 +38,12 @@ def dopri_dense(A0, L, P, closure, flowdep, times, rtol, atol, tol_real, max_ste
         K = np.empty((7, 3, 3))
         y = np.empty((3, 3))
         yt = np.empty((3, 3))
-        Lm = L[m]
-        Pm = P[m]
+        counts = np.zeros(3, dtype=np.int64)
         y[:] = A0[m]
-        lmax = 0.0
-        for i in range(3):
-            for j in range(3):
-                lmax = max(lmax, abs(Lm[i, j]))
-        k = 0
-        while k < nt and times[k] <= 0.0:
-            out[m, k] = y
-            k += 1
-        rate_point(y, Lm, Pm, closure, flowdep, K[0], wk, lam, R)
-        t = 0.0
-        h = min(t_end, 0.05 / lmax) if lmax > 0.0 else t_end
-        acc = 0
-        rej = 0
-        proj = 0
-        while k < nt and acc + rej < max_steps:
-            if t + h >= t_end:
-                h = t_end - t
-            err = dopri_trial(y, h, Lm, Pm, closure, flowdep, rtol, atol, K, yt, wk, lam, R)
-            if err <= 1.0:
-                tn = t_end if h >= t_end - t else t + h
-                # cubic Hermite between (t, y, K0) and (tn, yt, K6) for the output times inside
-                while k < nt and times[k] <= tn:
-                    th = (times[k] - t) / h
-                    h00 = (1.0 + 2.0 * th) * (1.0 - th) ** 2
-                    h10 = th * (1.0 - th) ** 2
-                    h01 = th * th * (3.0 - 2.0 * th)
-                    h11 = th * th * (th - 1.0)
-                    for i in range(3):
-                        for j in range(3):
-                            out[m, k, i, j] = (h00 * y[i, j] + h01 * yt[i, j]
-                                               + h * (h10 * K[0, i, j] + h11 * K[6, i, j]))
-                    k += 1
-                t = tn
-                y[:] = yt
-                if realize_point(y, tol_real, lam, R, wk[0]):
-                    proj += 1
-                    rate_point(y, Lm, Pm, closure, flowdep, K[0], wk, lam, R)
-                else:
-                    K[0] = K[6]
-                acc += 1
-            else:
-                rej += 1
-            h *= dopri_factor(err)
-        stats[m, 3] = 1 if k < nt else 0
-        while k < nt:  # step budget exhausted: the rest is NaN
-            for i in range(3):
-                for j in range(3):
-                    out[m, k, i, j] = np.nan
-            k += 1
-        stats[m, 0] = acc
-        stats[m, 1] = rej
-        stats[m, 2] = proj
+        rate_point(y, L[m], P[m], closure, flowdep, K[0], wk, lam, R)
+        t = dopri_point(y, K, L[m], P[m], closure, flowdep, t_end, rtol, atol, True, tol_real, max_steps,
+                        times, out[m], yt, wk, lam, R, counts)
+        stats[m, 0] = counts[0]
+        stats[m, 1] = counts[1]
+        stats[m, 2] = counts[2]
+        stats[m, 3] = 1 if t < t_end else 0

@@ -50,17 +50,12 @@ keeps its last value, and the step's sweeps finish on the others.
 import numpy as np
 
 from moldfiber.jit import jit, pjit, prange
-from moldfiber.physics.kernels import NWORK, rate_point
-from moldfiber.solvers.ode import _A as _DP_A
-from moldfiber.solvers.ode import _E as _DP_E
-from moldfiber.physics.tensors import VOIGT, realize_point
-
-_I6 = np.array([i for i, _ in VOIGT])
-_J6 = np.array([j for _, j in VOIGT])
-
-# per-layer counters of _coupled_gauss_seidel
-ST_SWEEPS, ST_UPDATES, ST_SKIPS, ST_NEWTON, ST_RATES, ST_FALLBACK, ST_FAILED, ST_PROJ, ST_JAC, ST_FROZEN = range(10)
-N_STATS = 10
+from moldfiber.physics.kernels import NWORK
+from moldfiber.physics.tensors import VOIGT_I as _I6
+from moldfiber.physics.tensors import VOIGT_J as _J6
+from moldfiber.solvers.transport.node_solve import (  # noqa: F401  (ST_*, N_STATS: the counters' public home)
+    N_STATS, ST_FAILED, ST_FALLBACK, ST_FROZEN, ST_JAC, ST_NEWTON, ST_PROJ, ST_RATES, ST_SKIPS, ST_SWEEPS,
+    ST_UPDATES, backward_euler, flow_map, rate6, realize6)
 
 
 @jit
@@ -113,213 +108,6 @@ def refresh_gradients(L, L_prev, l_tol, fresh, Lk):
                     Lk[k, i, a, b] = L_prev[i, k, a, b]
 
 
-@jit
-def _rate6(x, L, P, closure, flowdep, a, r, wk, lam, R, out6):
-    """Rate of the Voigt vector ``x`` (6,) into ``out6`` (6,); ``a``, ``r`` (3, 3) scratch."""
-    for c in range(6):
-        a[_I6[c], _J6[c]] = x[c]
-        a[_J6[c], _I6[c]] = x[c]
-    rate_point(a, L, P, closure, flowdep, r, wk, lam, R)
-    for c in range(6):
-        out6[c] = r[_I6[c], _J6[c]]
-
-
-@jit
-def _solve(M, b, n):
-    """Solve ``M[:n, :n] x = b[:n]`` in place (``b`` receives x), Gaussian elimination with pivoting.
-
-    Returns False if ``M`` is singular.
-    """
-    for col in range(n):
-        piv = col
-        big = abs(M[col, col])
-        for r in range(col + 1, n):
-            if abs(M[r, col]) > big:
-                big = abs(M[r, col])
-                piv = r
-        if big == 0.0 or not np.isfinite(big):
-            return False
-        if piv != col:
-            for c in range(n):
-                t = M[col, c]
-                M[col, c] = M[piv, c]
-                M[piv, c] = t
-            t = b[col]
-            b[col] = b[piv]
-            b[piv] = t
-        for r in range(col + 1, n):
-            f = M[r, col] / M[col, col]
-            if f != 0.0:
-                for c in range(col, n):
-                    M[r, c] -= f * M[col, c]
-                b[r] -= f * b[col]
-    for r in range(n - 1, -1, -1):
-        s = b[r]
-        for c in range(r + 1, n):
-            s -= M[r, c] * b[c]
-        b[r] = s / M[r, r]
-    return True
-
-
-# Newton works on the trace-1 manifold: unknowns A00, A11, A12, A02, A01 (Voigt 0, 1, 3, 4, 5),
-# A22 = 1 - A00 - A11; the trace equation holds by itself (f is traceless on it)
-_FREE = np.array([0, 1, 3, 4, 5])
-
-
-@jit
-def _residual(x, fx, B, h):
-    """max |x - h f(x) - B| over the Voigt components."""
-    rmax = 0.0
-    for c in range(6):
-        v = abs(x[c] - h * fx[c] - B[c])
-        if not v <= rmax:  # NaN propagates
-            rmax = v
-    return rmax
-
-
-@jit
-def _jacobian(x, fx, h, L, P, closure, flowdep, work, Jf, stats):
-    """Forward-difference ``df/dx`` (5x5) on the trace-1 manifold at ``x`` into ``Jf``."""
-    a, r, wk, lam, R, xp, fp = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
-    eps = 1e-7
-    for qc in range(5):
-        c = _FREE[qc]
-        for m in range(6):
-            xp[m] = x[m]
-        xp[c] += eps
-        if c < 2:
-            xp[2] -= eps
-        _rate6(xp, L, P, closure, flowdep, a, r, wk, lam, R, fp)
-        for q in range(5):
-            Jf[q, qc] = (fp[_FREE[q]] - fx[_FREE[q]]) / eps
-    stats[ST_RATES] += 5
-    stats[ST_JAC] += 1
-
-
-@jit
-def _backward_euler(x, fx, B, h, L, P, closure, flowdep, tol, max_newton, work, Jf, jac_ok, stats):
-    """Damped chord-Newton on ``x - h f(x) = B`` from ``x`` (6,), ``fx = f(x)``; both updated in place.
-
-    ``Jf`` (5, 5) is ``df/dx`` on the trace-1 manifold, reused from an earlier
-    solve when ``jac_ok`` and recomputed (forward differences) when the
-    iteration contracts poorly. A step that does not reduce the residual is
-    halved (down to 1/64). Returns (converged, jacobian valid).
-    """
-    a, r, wk, lam, R, xp, fp, res, J = work
-    rmax = _residual(x, fx, B, h)
-    fresh = False
-    for it in range(max_newton):
-        if rmax < tol:
-            return True, jac_ok
-        if not np.isfinite(rmax):
-            return False, False
-        if not jac_ok:
-            _jacobian(x, fx, h, L, P, closure, flowdep, work, Jf, stats)
-            jac_ok = True
-            fresh = True
-        for q in range(5):
-            res[q] = -(x[_FREE[q]] - h * fx[_FREE[q]] - B[_FREE[q]])
-            for qc in range(5):
-                J[q, qc] = (1.0 if q == qc else 0.0) - h * Jf[q, qc]
-        stats[ST_NEWTON] += 1
-        if not _solve(J, res, 5):
-            if fresh:
-                return False, False
-            jac_ok = False
-            continue
-        lam_step = 1.0
-        rn = rmax
-        for ls in range(7):
-            for q in range(5):
-                xp[_FREE[q]] = x[_FREE[q]] + lam_step * res[q]
-            xp[2] = 1.0 - xp[0] - xp[1]
-            _rate6(xp, L, P, closure, flowdep, a, r, wk, lam, R, fp)
-            stats[ST_RATES] += 1
-            rn = _residual(xp, fp, B, h)
-            if rn < (1.0 - 1e-4 * lam_step) * rmax or not fresh:
-                break
-            lam_step *= 0.5
-        if not rn < rmax:       # no descent: a stale Jacobian is renewed, a fresh one has failed
-            if fresh:
-                return False, True
-            jac_ok = False
-            continue
-        for m in range(6):
-            x[m] = xp[m]
-            fx[m] = fp[m]
-        if rn > 0.25 * rmax and not fresh:   # slow contraction: renew the Jacobian next iteration
-            jac_ok = False
-        rmax = rn
-    return rmax < tol, jac_ok
-
-
-@jit
-def _flow_map(x, fx, h, L, P, closure, flowdep, work, kst, y, stats):
-    """Integrate ``dx/dt = f(x)`` over ``h`` from ``x`` (adaptive DOPRI5, rtol 1e-6); x, fx in place."""
-    a, r, wk, lam, R = work[0], work[1], work[2], work[3], work[4]
-    t = 0.0
-    lmax = 0.0
-    for i in range(3):
-        for j in range(3):
-            lmax = max(lmax, abs(L[i, j]))
-    dt = min(h, 0.05 / lmax) if lmax > 0.0 else h
-    # a smooth rate needs about strain / 0.05 steps; far more means the step size chatters at a jump
-    # of the rate (the pARD diffusion at repeated eigenvalues): give up, the caller sub-steps
-    n_max = min(100000, 20000 + int(1000.0 * lmax * h))
-    for m in range(6):
-        kst[0, m] = fx[m]
-    for n_step in range(n_max):
-        if t >= h:
-            break
-        if t + dt >= h:
-            dt = h - t
-        for s in range(1, 7):
-            for m in range(6):
-                v = x[m]
-                for q in range(s):
-                    v += dt * _DP_A[s, q] * kst[q, m]
-                y[m] = v
-            _rate6(y, L, P, closure, flowdep, a, r, wk, lam, R, kst[s])
-        stats[ST_RATES] += 6
-        err = 0.0
-        for m in range(6):
-            e = 0.0
-            for q in range(7):
-                e += _DP_E[q] * kst[q, m]
-            v = abs(dt * e) / (1e-8 + 1e-6 * max(abs(x[m]), abs(y[m])))
-            if not v <= err:
-                err = v
-        if not np.isfinite(err):
-            err = 1e10
-        if err <= 1.0:
-            t = h if dt >= h - t else t + dt
-            for m in range(6):
-                x[m] = y[m]
-                kst[0, m] = kst[6, m]
-            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
-        else:
-            fac = max(0.1, 0.9 * err ** -0.2)
-        dt *= fac
-    for m in range(6):
-        fx[m] = kst[0, m]
-    return t >= h
-
-
-@jit
-def _realize6(x, fx, L, P, closure, flowdep, tol_real, work, stats):
-    """Trace renormalisation and realizability projection of the Voigt vector ``x``; updates ``fx``."""
-    a, r, wk, lam, R = work[0], work[1], work[2], work[3], work[4]
-    for c in range(6):
-        a[_I6[c], _J6[c]] = x[c]
-        a[_J6[c], _I6[c]] = x[c]
-    proj = realize_point(a, tol_real, lam, R, wk[0])
-    for c in range(6):
-        x[c] = a[_I6[c], _J6[c]]
-    if proj:
-        stats[ST_PROJ] += 1
-        _rate6(x, L, P, closure, flowdep, a, r, wk, lam, R, fx)
-        stats[ST_RATES] += 1
-
 
 @pjit
 def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh, order, A_old, L, P,
@@ -361,13 +149,13 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
         fx = np.empty(6)
         B = np.empty(6)
         x0 = np.empty(6)
-        kst = np.empty((7, 6))
+        kst = np.empty((7, 3, 3))
         st = np.zeros(N_STATS, dtype=np.int64)   # local counters (no false sharing between threads)
         for i in range(A.shape[1]):
             if fresh[k, i]:
                 for c in range(6):
                     x[c] = A[k, i, c]
-                _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
                 for c in range(6):
                     F[k, i, c] = fx[c]
                 st[ST_RATES] += 1
@@ -409,7 +197,7 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                     st[ST_FROZEN] += 1
                     continue
                 st[ST_UPDATES] += 1
-                ok, jok = _backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, work,
+                ok, jok = backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, work,
                                           Jst[k, i], jac_ok[k, i], st)
                 jac_ok[k, i] = jok
                 if not ok:  # the exact flow map of the kinetics over h from B
@@ -417,25 +205,25 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                     jac_ok[k, i] = False
                     for c in range(6):
                         x[c] = B[c]
-                    _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
-                    if not _flow_map(x, fx, h, L[k, i], P, closure, flowdep, work, kst, x0, st):
+                    rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                    if not flow_map(x, fx, h, L[k, i], P, closure, flowdep, work, kst, st):
                         # last resort: 64 backward-Euler sub-steps from B (L-stable, fresh Jacobians)
                         for c in range(6):
                             x[c] = B[c]
-                        _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                        rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
                         ok = True
                         for sub in range(64):
                             for c in range(6):
                                 x0[c] = x[c]
-                            good, _ = _backward_euler(x, fx, x0, h / 64.0, L[k, i], P, closure, flowdep,
+                            good, _ = backward_euler(x, fx, x0, h / 64.0, L[k, i], P, closure, flowdep,
                                                       tol, max_newton, work, Jst[k, i], False, st)
                             ok = ok and good
-                        if not ok:  # keep the advected value B (realizable after _realize6), counted
+                        if not ok:  # keep the advected value B (realizable after realize6), counted
                             st[ST_FAILED] += 1
                             for c in range(6):
                                 x[c] = B[c]
-                            _rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
-                _realize6(x, fx, L[k, i], P, closure, flowdep, tol_real, work, st)
+                            rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                realize6(x, fx, L[k, i], P, closure, flowdep, tol_real, work, st)
                 for c in range(6):
                     change[k, i] = max(change[k, i], abs(x[c] - A[k, i, c]))
                     A[k, i, c] = x[c]

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from moldfiber.physics.kinetics import resolve
-from moldfiber.solvers.ode import _dopri_field
+from moldfiber.solvers.ode import dopri_field
 from moldfiber.physics.tensors import check_orientation_tensor, realize_field
 from moldfiber.solvers.transport import coupled as cp
 from moldfiber.solvers.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
@@ -172,7 +172,7 @@ class OrientationTransport:
         out = np.empty_like(A)
         stats = np.zeros((A.shape[0], 5), dtype=np.int64)
         if A.shape[0]:
-            _dopri_field(A, Lf, self.kin.P, self.kin.closure, self.kin.flowdep, float(dt), self.rtol,
+            dopri_field(A, Lf, self.kin.P, self.kin.closure, self.kin.flowdep, float(dt), self.rtol,
                          self.atol, self.realizability_tol, 1_000_000, self.steady_tol, out, stats)
         if stats[:, 3].any():
             raise RuntimeError(f"orientation kinetics: {int(stats[:, 3].sum())} node-layer(s) did not "
