@@ -99,4 +99,4 @@ def test_unknown_scheme_is_rejected():
 
     pts, tri, _ = annulus_sector_mesh(2e-3, 5e-3, n_r=2, n_theta=2)
     with pytest.raises(ValueError, match="unknown advection scheme"):
-        OrientationTransport(pts, tri, 2, scheme="upwind", params={"material": "pbt_gf30"})
+        OrientationTransport(pts, tri, 2, settings={"scheme": "upwind"}, params={"material": "pbt_gf30"})

@@ -275,7 +275,7 @@ def _strip_run(nx, *, ny=2, n_layers=10, model="flow_dependent", params=PBT, **s
     u[..., 0] = 1.5 * U * (1.0 - zeta**2)
     L = np.zeros((N, n_layers, 3, 3))
     L[..., 0, 2] = -3.0 * U * zeta / b            # du/dz, negative above the midplane
-    tr = OrientationTransport(pts, tri, n_layers, model=model, params=params, **settings)
+    tr = OrientationTransport(pts, tri, n_layers, model=model, params=params, settings=settings)
     x = pts[:, 0]
     tr.filled |= x <= 1e-12
     times = np.linspace(0.0, length / U, nx + 1)

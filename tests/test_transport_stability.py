@@ -71,7 +71,7 @@ def _fill_disk(n_steps=None, *, steps_per_ring=1, n_r=10, n_theta=4, angle=np.pi
     zk = gap_layers(n_layers) * B
     u, L = disk_kinematics(pts[:, :1], pts[:, 1:2], zk[None, :], Q=Q, b=B)
     r = np.hypot(pts[:, 0], pts[:, 1])
-    tr = OrientationTransport(pts, tri, n_layers, model=model, closure=closure, params=params, **settings)
+    tr = OrientationTransport(pts, tri, n_layers, model=model, closure=closure, params=params, settings=settings)
     if n_steps is None:
         times = _ring_times(r, steps_per_ring, Q)
     else:
@@ -313,7 +313,9 @@ def _mesh():
 def test_unknown_names_list_the_valid_ones(kw, valid):
     """A misspelt model, closure, coupling or scheme raises ValueError naming every valid choice."""
     with pytest.raises(ValueError) as exc:
-        OrientationTransport(*_mesh(), 2, **{"params": PBT, **kw})
+        names = {k: v for k, v in kw.items() if k in ("model", "closure")}
+        settings = {k: v for k, v in kw.items() if k not in names}
+        OrientationTransport(*_mesh(), 2, params=PBT, **names, settings=settings)
     msg = str(exc.value)
     assert repr(next(iter(kw.values()))) in msg, msg
     missing = [v for v in valid if v not in msg]

@@ -104,6 +104,8 @@ def run_disk_transport(*, r0=2e-3, R=45e-3, b=1e-3, Q=1e-5, n_r=80, n_theta=6, a
                        **kw):
     """Fill a center-gated disk sector with the analytic kinematics and transport A.
 
+    ``cfl``, ``rtol`` and ``kw`` are :class:`~moldfiber.solvers.transport.settings.TransportSettings`.
+
     Returns a dict: ``rmsd`` (eigenvalue RMSD against :func:`disk_reference`
     over the probes and layers), ``A``/``A_ref`` at the probes (P, K, 3, 3),
     ``stats`` of the transport, ``wall_time_s``, ``n_nodes``, ``n_steps``.
@@ -111,6 +113,7 @@ def run_disk_transport(*, r0=2e-3, R=45e-3, b=1e-3, Q=1e-5, n_r=80, n_theta=6, a
     import time
 
     from moldfiber.solvers.transport.orientation import OrientationTransport
+    from moldfiber.solvers.transport.settings import TransportSettings
 
     params = {"material": "pbt_gf30"} if params is None and model == "flow_dependent" else (params or {})
     pts, tri, gate = annulus_sector_mesh(r0, R, n_r=n_r, n_theta=n_theta, angle=angle, grading=grading)
@@ -119,7 +122,7 @@ def run_disk_transport(*, r0=2e-3, R=45e-3, b=1e-3, Q=1e-5, n_r=80, n_theta=6, a
     u, L = disk_kinematics(x, y, zk[None, :], Q=Q, b=b)       # (N, K, 2), (N, K, 3, 3)
     r_nodes = np.hypot(pts[:, 0], pts[:, 1])
     tr = OrientationTransport(pts, tri, n_layers, model=model, closure=closure, params=params,
-                              cfl=cfl, rtol=rtol, **kw)
+                              settings=TransportSettings(cfl=cfl, rtol=rtol, **kw))
     rings = np.unique(np.round(r_nodes, 12))
     t_ring = 2.0 * np.pi * b * (rings**2 - r0**2) / Q           # full-disk fill time of each ring
     times = np.interp(np.linspace(0, rings.size - 1, (rings.size - 1) * steps_per_ring + 1),

@@ -3,6 +3,8 @@
 On each gap-wise layer ``dA/dt + u(z_k) . grad A = f(A, L(z_k))``. Two
 couplings of advection and kinetics:
 
+The numerical settings are one :class:`~.settings.TransportSettings`.
+
 * ``coupling="implicit"`` (default, :mod:`.coupled`): one backward-Euler
   SUPG system with the source weighted like the convection, solved by
   nonlinear streamwise Gauss-Seidel with a local Newton solve per node-layer.
@@ -25,9 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from moldfiber.physics.kinetics import resolve
-from moldfiber.solvers.ode import dopri_field
 from moldfiber.physics.tensors import check_orientation_tensor, realize_field
+from moldfiber.solvers.ode import dopri_field
 from moldfiber.solvers.transport import coupled as cp
+from moldfiber.solvers.transport.settings import COUPLINGS, SCHEMES, TransportSettings
 from moldfiber.solvers.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
 
 
@@ -85,43 +88,24 @@ class OrientationTransport:
     n_layers : int
     model, closure, params : an orientation model of the registry.
     inlet : (3, 3) orientation at the gate (default isotropic); must be realizable.
-    coupling : ``"implicit"`` (coupled backward-Euler SUPG, :mod:`.coupled`) or ``"split"`` (Strang).
-    tol : largest change of A per Gauss-Seidel update at convergence (implicit coupling); the
-        stopping error accumulates along streamlines, at most about ``tol`` per node (less where
-        the kinetics relax it). Default 1e-4: on the 21k-node plate it moves the profiles by an
-        eigenvalue RMSD of 0.0006 / 0.0015 / 0.0026 (pos1..3) against tol 1e-5 for 45 % fewer
-        rate evaluations, below the mesh error there (0.006 between 7.6k and 21k nodes); 3e-5:
-        0.0012 at pos3, 24 % fewer.
-    max_sweeps, max_newton, max_visits : limits of the sweeps, of Newton per solve, and of the
-        solves of one node-layer per step (after which it keeps its last value).
-    stiff_lumping : lump the SUPG source coupling of elements with a large strain per transit time.
-    l_tol : relative change of L (max norm) below which a node-layer's rate is reused. Default
-        1e-2: on the 21k plate it moves the profiles by 0.0006 / 0.0004 / 0.0012 (pos1..3)
-        against 1e-3 and saves 8 % of the rate evaluations (most of the flow field changes a
-        little every step as the front advances).
-    rtol, atol : tolerances of the kinetics integrator (split coupling).
-    steady_tol : change of A below which a node-layer skips the integrator (split coupling).
-    scheme, theta, cfl : advection of the split coupling (implicit theta-scheme or explicit SSP-RK3).
+    settings : TransportSettings or mapping of its keys, optional
+        The numerical settings (coupling, tolerances, limits, advection scheme); default
+        ``TransportSettings()``.
     """
 
-    SCHEMES = ("implicit", "explicit")
-    COUPLINGS = ("implicit", "split")
+    SCHEMES = SCHEMES
+    COUPLINGS = COUPLINGS
 
     def __init__(self, points, triangles, n_layers, *, model="flow_dependent", closure="ibof",
-                 params=None, inlet=None, rtol=1e-6, atol=1e-8, steady_tol=1e-8, cfl=0.5,
-                 realizability_tol=1e-10, scheme="implicit", theta=1.0, coupling="implicit", tol=1e-4,
-                 max_sweeps=30, max_newton=12, stiff_lumping=True, l_tol=1e-2, max_visits=8):
-        if scheme not in self.SCHEMES:
-            raise ValueError(f"unknown advection scheme {scheme!r}; valid schemes: {', '.join(self.SCHEMES)}")
-        if coupling not in self.COUPLINGS:
-            raise ValueError(f"unknown coupling {coupling!r}; valid couplings: {', '.join(self.COUPLINGS)}")
-        self.coupling = coupling
-        self.stiff_lumping = bool(stiff_lumping)
-        self.l_tol = float(l_tol)
-        self.max_visits = int(max_visits)
-        self.tol, self.max_sweeps, self.max_newton = float(tol), int(max_sweeps), int(max_newton)
-        self.scheme = scheme
-        self.theta = theta
+                 params=None, inlet=None, settings=None):
+        self.settings = st = TransportSettings.of(settings)
+        self.coupling = st.coupling
+        self.stiff_lumping = bool(st.stiff_lumping)
+        self.l_tol = float(st.l_tol)
+        self.max_visits = int(st.max_visits)
+        self.tol, self.max_sweeps, self.max_newton = float(st.tol), int(st.max_sweeps), int(st.max_newton)
+        self.scheme = st.scheme
+        self.theta = st.theta
         self.geom = P1Geometry.from_arrays(points, triangles)
         self._grad_max = float(np.abs(self.geom.grad).max())   # 1/m: the Courant bound of _negligible
         self.pattern = CSRPattern.from_triangles(self.geom.tri, self.geom.n_nodes)
@@ -132,8 +116,8 @@ class OrientationTransport:
         N = self.geom.n_nodes
         self.A = np.broadcast_to(self.inlet, (N, self.n_layers, 3, 3)).copy()
         self.filled = np.zeros(N, dtype=bool)
-        self.rtol, self.atol, self.steady_tol, self.cfl = rtol, atol, steady_tol, cfl
-        self.realizability_tol = realizability_tol
+        self.rtol, self.atol, self.steady_tol, self.cfl = st.rtol, st.atol, st.steady_tol, st.cfl
+        self.realizability_tol = st.realizability_tol
         self.stats = TransportStats()
         e = self.geom.tri[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
         e = np.unique(np.sort(e, axis=1), axis=0)

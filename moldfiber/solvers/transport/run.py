@@ -32,6 +32,7 @@ import numpy as np
 
 from moldfiber.solvers.hele_shaw.gapwise import layer_positions
 from moldfiber.solvers.transport.orientation import OrientationTransport, check_realizable
+from moldfiber.solvers.transport.settings import TransportSettings
 
 __all__ = ["OrientationRun", "inlet_tensor"]
 
@@ -81,8 +82,8 @@ class OrientationRun:
     n_layers : int
         Gap-wise layers of the fill (the transport uses the same layers).
     model, closure, params, inlet : the orientation model and the inlet tensor (3, 3).
-    settings : dict
-        Keywords of :class:`OrientationTransport` (``coupling``, ``tol``, ...).
+    settings : TransportSettings or dict of its keys (``coupling``, ``tol``, ...), optional
+        The numerical settings of the transport.
     writer : moldfiber.io.orientation_output.OrientationWriter or None
         Receives frames at the fill fractions ``frame_fractions``.
     symmetry : bool
@@ -110,7 +111,8 @@ class OrientationRun:
         self.half = bool(symmetry)                              # computing the upper layers only
         self.inlet = inlet
         p, t = cavity.mesh.p, cavity.mesh.t
-        self._kw = dict(model=model, closure=closure, params=params, inlet=inlet, **(settings or {}))
+        self._kw = dict(model=model, closure=closure, params=params, inlet=inlet,
+                        settings=TransportSettings.of(settings))
         self.tr = OrientationTransport(p, t, self.upper.size if self.half else self.K, **self._kw)
         self.writer = writer
         self.frames = sorted(frame_fractions)

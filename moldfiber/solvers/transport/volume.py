@@ -73,7 +73,7 @@ class SectionOrientation:
             raise ValueError(f"{cav.source}: SectionOrientation needs a 2D section; use VolumeOrientation in 3D")
         self.cav = cav
         self.tr = OrientationTransport(cav.mesh.p, cav.mesh.t, 1, model=model, closure=closure,
-                                       params=params or {}, inlet=inlet, **(settings or {}))
+                                       params=params or {}, inlet=inlet, settings=settings)
         self.gate = cav.gate_nodes()
         self.ax = list(cav.axes)
         self.then = then
