@@ -11,22 +11,21 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.physics.tensors import eigh_sym
+from moldfiber.physics.tensors import COMPONENT_INDEX, FILE_NAMES, FILE_ORDER, PARAVIEW_ORDER, eigh_sym, pack_sym
 from moldfiber.io.vtk import PvdSeries, write_unstructured
 
 __all__ = ["SYM6_ORDER", "PROFILE_COLUMNS", "extrude_layers", "orientation_point_data",
            "OrientationWriter", "profile_table", "write_profiles", "read_profile", "read_profile_header"]
 
-#: (i, j) of the 6 stored components of a symmetric tensor in the order VTK and
-#: ParaView read them: XX, YY, ZZ, XY, YZ, XZ (``vtkMath::TensorFromSymmetricTensor``).
-#: Not the Voigt order of :data:`moldfiber.physics.tensors.VOIGT`.
-SYM6_ORDER = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
+#: (i, j) of the 6 stored components of the VTK ``A`` array, in the order VTK and ParaView read
+#: them: XX, YY, ZZ, XY, YZ, XZ (``vtkMath::TensorFromSymmetricTensor``), that is
+#: :data:`moldfiber.physics.tensors.PARAVIEW_ORDER`.
+SYM6_ORDER = PARAVIEW_ORDER
 
-#: Columns of a profile CSV, in order.
-PROFILE_COLUMNS = ("z_over_h", "a11", "a22", "a33", "a12", "a13", "a23", "lambda1", "lambda2", "lambda3")
+#: Columns of a profile CSV, in order (the components in :data:`moldfiber.physics.tensors.FILE_ORDER`).
+PROFILE_COLUMNS = ("z_over_h", *(n.lower() for n in FILE_NAMES), "lambda1", "lambda2", "lambda3")
 
-_SCALARS = {"A11": (0, 0), "A22": (1, 1), "A33": (2, 2), "A12": (0, 1), "A13": (0, 2), "A23": (1, 2)}
-_RESERVED = {"A", "eigenvalues", "principal_direction", "z_over_h", "layer", *_SCALARS}
+_RESERVED = {"A", "eigenvalues", "principal_direction", "z_over_h", "layer", *FILE_NAMES}
 _TOL = 1e-6
 
 
@@ -146,8 +145,8 @@ def orientation_point_data(A, **fields):
     A = _check_A(A)
     n, K = A.shape[:2]
     flat = A.reshape(-1, 3, 3)
-    out = {"A": np.stack([flat[:, i, j] for i, j in SYM6_ORDER], axis=-1)}
-    out.update({name: flat[:, i, j] for name, (i, j) in _SCALARS.items()})
+    out = {"A": pack_sym(flat, PARAVIEW_ORDER)}
+    out.update({name: flat[:, i, j] for name, (i, j) in COMPONENT_INDEX.items()})
     w, v = eigh_sym(flat)        # descending; the numba field kernel (numpy's eigh took 0.3 s a frame)
     out["eigenvalues"] = w
     e1 = v[:, :, 0]
@@ -244,7 +243,7 @@ def profile_table(A_node, zeta):
         raise ValueError(f"A_node must have shape (K, 3, 3) = ({len(z)}, 3, 3), got {np.shape(A_node)}")
     A = _check_A(A_node, "A_node", "(K layers, 3, 3)")
     w = np.linalg.eigvalsh(A)[:, ::-1]
-    cols = [0.5 * z, *(A[:, i, j] for i, j in _SCALARS.values()), *w.T]
+    cols = [0.5 * z, *(A[:, i, j] for i, j in FILE_ORDER), *w.T]
     return dict(zip(PROFILE_COLUMNS, cols))
 
 

@@ -30,10 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from moldfiber.physics.tensors import FILE_NAMES, FILE_ORDER, pack_sym, unpack_sym
+
 __all__ = ["OrientationProfile", "read_orientation_profile", "read_reference", "write_orientation_profile",
            "COMPONENTS", "EIGENVALUES", "TRACE_TOL", "EIG_RANGE"]
 
-COMPONENTS = ("a11", "a22", "a33", "a12", "a13", "a23")
+#: The component columns, :data:`moldfiber.physics.tensors.FILE_ORDER` in lower case.
+COMPONENTS = tuple(n.lower() for n in FILE_NAMES)
 EIGENVALUES = ("lambda1", "lambda2", "lambda3")
 POSITIONS = ("z_over_h", "z_mm")
 COLUMNS = (*POSITIONS, *COMPONENTS, *EIGENVALUES)
@@ -44,7 +47,6 @@ TRACE_TOL = 0.02
 #: Accepted eigenvalue range: [0, 1] widened by the rounding of two-decimal data.
 EIG_RANGE = (-0.01, 1.01)
 _Z_SLACK = 1e-9  # z_mm / thickness_mm may land a rounding error outside [-0.5, 0.5]
-_IJ = {"a11": (0, 0), "a22": (1, 1), "a33": (2, 2), "a12": (0, 1), "a13": (0, 2), "a23": (1, 2)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,11 +85,7 @@ class OrientationProfile:
 
 def _tensors(components):
     """(n, 3, 3) symmetric tensors from (n, 6) columns ``a11, a22, a33, a12, a13, a23``."""
-    A = np.empty((len(components), 3, 3))
-    for k, name in enumerate(COMPONENTS):
-        i, j = _IJ[name]
-        A[:, i, j] = A[:, j, i] = components[:, k]
-    return A
+    return unpack_sym(components, FILE_ORDER)
 
 
 def _parse_lines(path, lines):
@@ -336,7 +334,7 @@ def write_orientation_profile(path, z_over_h, *, components=None, eigenvalues=No
     if components is not None:
         c = np.asarray(components, dtype=float)
         if c.shape[-2:] == (3, 3):
-            c = np.stack([c[:, i, j] for i, j in (_IJ[n] for n in COMPONENTS)], axis=1)
+            c = pack_sym(c, FILE_ORDER)
         cols.append(c)
         names += COMPONENTS
         if eigenvalues is None:

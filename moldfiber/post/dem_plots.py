@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-COMPONENTS = ("A11", "A22", "A33", "A12", "A13", "A23")
-_IDX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+from moldfiber.physics.tensors import FILE_NAMES as COMPONENTS
+from moldfiber.physics.tensors import FILE_ORDER as _IDX
 
 
 def write_orientation_csv(path, result):

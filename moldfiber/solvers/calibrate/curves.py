@@ -17,12 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.physics.kinetics import check_velocity_gradient
-from moldfiber.physics.tensors import check_orientation_tensor
+from moldfiber.physics.tensors import FILE_ORDER, check_orientation_tensor, unpack_sym
 
 __all__ = ["Curve", "make_curve", "read_curve_csv", "dfs_data_dir", "load_meyer2020", "zhang_aspect_ratio",
            "shape_factor_of", "SHEAR_YX", "MEYER2020_XI", "DFS_ENV"]
 
-_SIX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 DFS_ENV = "MOLDFIBER_DFS_DATA"
 
 
@@ -48,10 +47,7 @@ def _tensors(values, where):
     if v.ndim == 2 and v.shape[1] == 9:
         return v.reshape(-1, 3, 3)
     if v.ndim == 2 and v.shape[1] == 6:
-        A = np.empty((v.shape[0], 3, 3))
-        for c, (i, j) in enumerate(_SIX):
-            A[:, i, j] = A[:, j, i] = v[:, c]
-        return A
+        return unpack_sym(v, FILE_ORDER)
     raise ValueError(f"{where}: A must have shape (nt, 3, 3), (nt, 9) or (nt, 6), got {v.shape}")
 
 

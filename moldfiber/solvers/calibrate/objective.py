@@ -14,11 +14,12 @@ import numpy as np
 from moldfiber.physics.kinetics import resolve
 from moldfiber.physics.closures import closure_code
 from moldfiber.physics.models import NPAR, model_spec
+from moldfiber.physics.tensors import FILE_NAMES
 from moldfiber.solvers.calibrate.kernel import dopri_dense
 
 __all__ = ["Objective", "parse_components", "DEFAULT_COMPONENTS"]
 
-DEFAULT_COMPONENTS = ("A11", "A22", "A33", "A12", "A13", "A23")
+DEFAULT_COMPONENTS = FILE_NAMES
 FAIL_J = 1e3  # misfit of a parameter set whose integration failed (A is O(1): any real misfit is < 1)
 
 

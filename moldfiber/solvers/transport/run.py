@@ -30,6 +30,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from moldfiber.physics.tensors import FILE_ORDER, unpack_sym
 from moldfiber.solvers.hele_shaw.gapwise import layer_positions
 from moldfiber.solvers.transport.orientation import OrientationTransport, check_realizable
 from moldfiber.solvers.transport.settings import TransportSettings
@@ -51,7 +52,7 @@ def inlet_tensor(spec, where="[orientation] inlet"):
     if v.shape != (6,):
         raise ValueError(f"{where}: expected a name or six components [a11, a22, a33, a12, a13, a23], "
                          f"got {spec!r}")
-    A = np.array([[v[0], v[3], v[4]], [v[3], v[1], v[5]], [v[4], v[5], v[2]]])
+    A = unpack_sym(v, FILE_ORDER)
     return check_realizable(A, name=where, tol=1e-6)
 
 

@@ -19,11 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from moldfiber.jit import jit, pjit, prange
-from moldfiber.physics.tensors import VOIGT
-
 # the six independent components of a symmetric 3x3 tensor, in Voigt order
-_I6 = np.array([i for i, _ in VOIGT])
-_J6 = np.array([j for _, j in VOIGT])
+from moldfiber.physics.tensors import VOIGT_I as _I6
+from moldfiber.physics.tensors import VOIGT_J as _J6
 
 
 @dataclass(frozen=True)
