@@ -1,5 +1,6 @@
 """The physical-group contract of meshes/README.md, and every shipped mesh loads."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -128,3 +129,51 @@ def test_geo_file_with_a_pin_gate_loads_and_fills(tmp_path):
     assert res.fill_time_s == pytest.approx(0.05 * 0.02 * 2e-3 / 1e-6, rel=2e-3)
     with pytest.raises(ValueError, match="need a gmsh-API .py script"):
         load_mesh(path, params={"size": 1e-3}, thickness={"cavity": 2e-3})
+
+
+# ---------------------------------------------------------------------------------------------------
+# the one gmsh loader: the same errors from both mesh readers
+
+
+def _readers():
+    from moldfiber.io.volume_mesh import load_volume_mesh
+
+    return {"load_mesh": lambda p, **kw: load_mesh(p, **kw),
+            "load_volume_mesh": lambda p, **kw: load_volume_mesh(p, dim=2, **kw)}
+
+
+@pytest.mark.parametrize("reader", ["load_mesh", "load_volume_mesh"])
+def test_both_readers_name_a_missing_file_alike(tmp_path, reader):
+    from moldfiber.io.gmsh_loader import MeshFileNotFoundError
+
+    missing = tmp_path / "nope.py"
+    with pytest.raises(FileNotFoundError, match=f"mesh file {re.escape(str(missing))} does not exist") as exc:
+        _readers()[reader](missing)
+    assert isinstance(exc.value, ValueError) and isinstance(exc.value, MeshFileNotFoundError)
+
+
+@pytest.mark.parametrize("reader", ["load_mesh", "load_volume_mesh"])
+@pytest.mark.parametrize("name, text, kw, match", [
+    ("x.stl", "", {}, "unknown type '.stl'"),
+    ("bad.msh", "this is not a mesh\n", {}, "gmsh cannot read it"),
+    ("nobuild.py", "SIZE = 1.0\n", {}, "must define build"),
+    ("pin.msh", "", {"params": {"size": 1e-3}}, "need a gmsh-API .py script"),
+])
+def test_both_readers_name_a_bad_file_alike(tmp_path, reader, name, text, kw, match):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match) as exc:
+        _readers()[reader](path, **kw)
+    assert str(path) in str(exc.value)
+
+
+def test_load_gmsh_returns_the_physical_groups():
+    from moldfiber.io.gmsh_loader import load_gmsh
+
+    g = load_gmsh(MESHES / "plate.py", dim=2, params={"size": 4e-3})
+    assert g.nodes.shape[1] == 3 and g.source.endswith("plate.py")
+    named = {(grp.dim, grp.name) for grp in g.groups}
+    assert {(2, "plate"), (2, "tab"), (0, "pos1")} <= named
+    assert isinstance(g.defaults, dict)
+    tri = [c for grp in g.groups if grp.dim == 2 for blocks in grp.elements for ty, c in blocks if ty == 2]
+    assert all(c.size % 3 == 0 and c.min() >= 0 and c.max() < len(g.nodes) for c in tri)

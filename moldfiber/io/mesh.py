@@ -15,7 +15,6 @@ model), a ``.geo`` file or a ``.msh`` file. Every contract violation raises a
 ``ValueError`` naming the group and the file.
 """
 
-import importlib.util
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,8 @@ from typing import Mapping
 
 import numpy as np
 from skfem import MeshTri
+
+from moldfiber.io.gmsh_loader import GmshMesh, load_gmsh
 
 logger = logging.getLogger(__name__)
 
@@ -87,21 +88,6 @@ class CavityMesh:
         return num / den
 
 
-def _gmsh():
-    import gmsh
-
-    return gmsh
-
-
-def _load_script(path: Path):
-    spec = importlib.util.spec_from_file_location(f"_moldfiber_mesh_{path.stem}", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    if not hasattr(mod, "build"):
-        raise ValueError(f"mesh script {path} defines no build(*, size, **params) function")
-    return mod
-
-
 def load_mesh(path, *, params: Mapping | None = None, thickness: Mapping | None = None,
               msh_out=None) -> CavityMesh:
     """Mesh a gmsh source (or read a ``.msh``) and check the physical-group contract.
@@ -116,75 +102,43 @@ def load_mesh(path, *, params: Mapping | None = None, thickness: Mapping | None 
         Region name -> full gap thickness, m (overrides the script's defaults).
     msh_out : str or Path, optional
         Also write the generated mesh there (gmsh format), for inspection.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        As :func:`moldfiber.io.gmsh_loader.load_gmsh` for a missing or bad file; ``ValueError``
+        naming the group and the file for a contract violation.
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"mesh file {path} does not exist")
-    params = dict(params or {})
-    gmsh = _gmsh()
-    own = not gmsh.isInitialized()
-    if own:
-        gmsh.initialize(interruptible=False)
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.option.setNumber("General.Verbosity", 1)
-    defaults = {}
-    try:
-        gmsh.model.add(f"moldfiber_{path.stem}")
-        if path.suffix == ".py":
-            defaults = _load_script(path).build(**params) or {}
-            gmsh.model.mesh.generate(2)
-        elif path.suffix in (".geo", ".msh"):
-            if params:
-                raise ValueError(f"mesh file {path}: parameters {sorted(params)} need a gmsh-API .py script")
-            gmsh.open(str(path))
-            if gmsh.model.mesh.getNodes()[0].size == 0 or path.suffix == ".geo":
-                gmsh.model.mesh.generate(2)
-        else:
-            raise ValueError(f"mesh file {path}: unknown type {path.suffix!r} (use .py, .geo or .msh)")
-        if msh_out is not None:
-            gmsh.write(str(msh_out))
-        raw = _extract(gmsh, str(path))
-    finally:
-        gmsh.model.remove()
-        if own:
-            gmsh.finalize()
-    return _build(raw, {**defaults, **dict(thickness or {})}, str(path))
+    g = load_gmsh(path, dim=2, params=params, msh_out=msh_out)
+    return _build(_extract(g, g.source), {**g.defaults, **dict(thickness or {})}, g.source)
 
 
-def _extract(gmsh, src):
-    tags, xyz, _ = gmsh.model.mesh.getNodes()
-    if tags.size == 0:
+def _extract(g: GmshMesh, src):
+    xyz = g.nodes
+    if xyz.shape[0] == 0:
         raise ValueError(f"mesh {src}: gmsh made no nodes (did the 2D meshing fail?)")
-    xyz = xyz.reshape(-1, 3)
     if xyz.size and np.max(np.abs(xyz[:, 2])) > 1e-9 * max(1.0, np.ptp(xyz[:, :2])):
         raise ValueError(f"mesh {src}: nodes off the plane z = 0; only planar midplane meshes are supported")
-    index = np.full(int(tags.max()) + 1 if tags.size else 1, -1)
-    index[tags.astype(int)] = np.arange(tags.size)
     surfaces, gate, points = {}, None, {}
-    for dim, ptag in gmsh.model.getPhysicalGroups():
-        name = gmsh.model.getPhysicalName(dim, ptag) or f"{dim}:{ptag}"
-        ents = gmsh.model.getEntitiesForPhysicalGroup(dim, ptag)
+    for grp in g.groups:
+        dim = grp.dim
+        name = grp.name or f"{dim}:{grp.tag}"
         if dim == 2:
             tri = []
-            for e in ents:
-                etypes, _, enodes = gmsh.model.mesh.getElements(2, e)
-                for et, en in zip(etypes, enodes):
+            for blocks in grp.elements:
+                for et, en in blocks:
                     if et != 2:
                         raise ValueError(f"mesh {src}: surface {name!r} has non-triangle elements (gmsh type {et})")
-                    tri.append(index[en.astype(int)].reshape(-1, 3))
+                    tri.append(en.reshape(-1, 3))
             surfaces[name] = np.vstack(tri) if tri else np.zeros((0, 3), int)
         elif name == GATE and dim in (0, 1):
-            segs, pts = [], []
-            for e in ents:
-                if dim == 1:
-                    _, _, enodes = gmsh.model.mesh.getElements(1, e)
-                    segs += [index[en.astype(int)].reshape(-1, 2) for en in enodes]
-                else:
-                    pts.append(index[gmsh.model.mesh.getNodes(0, e)[0].astype(int)])
-            gate = (dim, np.vstack(segs) if segs else np.concatenate(pts))
+            if dim == 1:
+                segs = [en.reshape(-1, 2) for blocks in grp.elements for _, en in blocks]
+                gate = (dim, np.vstack(segs) if segs else np.zeros((0, 2), int))
+            else:
+                gate = (dim, np.concatenate(grp.entity_nodes))
         elif dim == 0:
-            nt = gmsh.model.mesh.getNodes(0, ents[0])[0]
-            points[name] = xyz[index[nt.astype(int)][0], :2].copy()
+            points[name] = xyz[grp.entity_nodes[0][0], :2].copy()
     return dict(xyz=xyz, surfaces=surfaces, gate=gate, points=points)
 
 
@@ -260,7 +214,8 @@ def script_main(build, *, default_size, default_out, doc=None, argv=None, dim=2)
     ap.add_argument("--size", type=float, default=default_size, help="element size, m")
     ap.add_argument("--out", default=default_out, help="output .msh file")
     a = ap.parse_args(argv)
-    gmsh = _gmsh()
+    import gmsh
+
     gmsh.initialize()
     try:
         build(size=a.size)

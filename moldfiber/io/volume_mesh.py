@@ -1,8 +1,8 @@
 """Volume meshes of the Stokes solver: 2D sections (x-z, plane strain) and 3D cavities.
 
 A mesh source is a gmsh-API script ``build(*, size, **params)`` (as in
-``meshes/``) that draws into the current gmsh model, or a ``.msh`` file, with
-the contract
+``meshes/``) that draws into the current gmsh model, a ``.geo`` or a ``.msh``
+file (read by :func:`moldfiber.io.gmsh_loader.load_gmsh`), with the contract
 
 * every triangle (2D) or tetrahedron (3D) belongs to a physical group of the
   top dimension: a cavity region (any name, e.g. ``plate``, ``sprue``);
@@ -19,12 +19,13 @@ A 2D section is drawn in gmsh's x-y plane and read as the part's x-z plane
 (``axes = (0, 2)``): mesh coordinates ``(x, z)``.
 """
 
-import importlib.util
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from skfem import MeshTet, MeshTri
+
+from moldfiber.io.gmsh_loader import GmshMesh, load_gmsh
 
 __all__ = ["StokesCavity", "load_volume_mesh", "cavity_from_arrays"]
 
@@ -121,7 +122,7 @@ def _facet_index(mesh, nodes, name, source):
 
 
 def load_volume_mesh(path, *, dim, params=None):
-    """Mesh a gmsh-API script (``build(*, size, **params)``) or read a ``.msh``: a :class:`StokesCavity`.
+    """Mesh a gmsh-API script (``build(*, size, **params)``), a ``.geo`` or read a ``.msh``: a :class:`StokesCavity`.
 
     Parameters
     ----------
@@ -130,65 +131,38 @@ def load_volume_mesh(path, *, dim, params=None):
         2: a section drawn in gmsh's x-y plane, read as x-z; 3: tetrahedra.
     params : dict, optional
         Keyword arguments of the script's ``build`` (``size`` in m, ...).
-    """
-    import gmsh
 
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        As :func:`moldfiber.io.gmsh_loader.load_gmsh` for a missing or bad file; ``ValueError``
+        naming the file for a bad ``dim`` or a contract violation.
+    """
     path = Path(path)
     if dim not in (2, 3):
         raise ValueError(f"{path}: dim must be 2 (x-z section) or 3, got {dim}")
-    if not path.exists():
-        raise ValueError(f"mesh file {path} does not exist")
-    initialized = gmsh.isInitialized()
-    if not initialized:
-        gmsh.initialize(["-noenv"])
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.clear()
-        if path.suffix == ".py":
-            spec = importlib.util.spec_from_file_location(f"_mesh_{path.stem}", path)
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
-            if not hasattr(mod, "build"):
-                raise ValueError(f"{path}: a mesh script must define build(*, size, **params)")
-            mod.build(**(params or {}))
-            gmsh.model.mesh.generate(dim)
-        elif path.suffix == ".msh":
-            gmsh.open(str(path))
-        else:
-            raise ValueError(f"{path}: expected a gmsh-API script (.py) or a .msh file")
-        return _extract(gmsh, dim, str(path))
-    finally:
-        gmsh.clear()
-        if not initialized:
-            gmsh.finalize()
+    g = load_gmsh(path, dim=dim, params=params)
+    return _extract(g, dim, g.source)
 
 
-def _extract(gmsh, dim, src):
-    tags, coords, _ = gmsh.model.mesh.getNodes()
-    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(tags.size)
-    xyz = coords.reshape(-1, 3).T
+def _extract(g: GmshMesh, dim, src):
+    xyz = g.nodes.T
     cell_type, facet_type = (2, 1) if dim == 2 else (4, 2)
     cells, region, names = [], [], []
     gate = vent = sym = None
     probes = {}
-    for d, ptag in gmsh.model.getPhysicalGroups():
-        name = gmsh.model.getPhysicalName(d, ptag)
-        ents = gmsh.model.getEntitiesForPhysicalGroup(d, ptag)
+    for grp in g.groups:
+        d, name = grp.dim, grp.name
         if d == dim:
-            for e in ents:
-                types, _, conn = gmsh.model.mesh.getElements(d, e)
-                for ty, c in zip(types, conn):
+            for blocks in grp.elements:
+                for ty, c in blocks:
                     if ty == cell_type:
-                        c = index[c.astype(np.int64)].reshape(-1, dim + 1).T
+                        c = c.reshape(-1, dim + 1).T
                         cells.append(c)
                         region.append(np.full(c.shape[1], len(names)))
             names.append(name)
         elif d == dim - 1 and name in (GATE, VENT, SYMMETRY):
-            fl = []
-            for e in ents:
-                types, _, conn = gmsh.model.mesh.getElements(d, e)
-                fl += [index[c.astype(np.int64)].reshape(-1, dim).T for ty, c in zip(types, conn) if ty == facet_type]
+            fl = [c.reshape(-1, dim).T for blocks in grp.elements for ty, c in blocks if ty == facet_type]
             if name == GATE:
                 gate = np.concatenate(fl, axis=1)
             elif name == VENT:
@@ -196,8 +170,7 @@ def _extract(gmsh, dim, src):
             else:
                 sym = np.concatenate(fl, axis=1)
         elif d == 0:
-            nt, _ = gmsh.model.mesh.getNodesForPhysicalGroup(0, ptag)
-            probes[name] = int(index[int(nt[0])])
+            probes[name] = int(grp.nodes[0])
     if not cells:
         raise ValueError(f"{src}: no {'triangles' if dim == 2 else 'tetrahedra'} in physical groups of dimension {dim}")
     if gate is None:
