@@ -17,10 +17,10 @@ formulae. J. Comput. Appl. Math. 6, 19-26. doi:10.1016/0771-050X(80)90013-3
 import numpy as np
 
 from moldfiber.jit import jit
-from moldfiber.physics.kernels import rate_point
+from moldfiber.physics.kernels import NWORK, rate_point
 from moldfiber.physics.tensors import realize_point
 
-__all__ = ["DP_C", "DP_A", "DP_E", "dopri_trial", "dopri_factor", "dopri_point"]
+__all__ = ["DP_C", "DP_A", "DP_E", "dopri_trial", "dopri_factor", "dopri_point", "dopri_work"]
 
 #: Nodes ``c_s`` of the Dormand-Prince 5(4) tableau (7 stages, first same as last).
 DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
@@ -72,6 +72,17 @@ def dopri_factor(err):
     if err <= 1.0:
         return 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
     return max(0.1, 0.9 * err ** -0.2)
+
+
+@jit
+def dopri_work():
+    """Scratch of one thread's :func:`dopri_point` calls: ``(K, y, yt, wk, lam, R, counts)``.
+
+    ``K`` (7, 3, 3), ``y`` and ``yt`` (3, 3), ``wk`` (NWORK, 3, 3), ``lam`` (3,), ``R`` (3, 3),
+    ``counts`` (3,) int.
+    """
+    return (np.empty((7, 3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((NWORK, 3, 3)), np.zeros(3),
+            np.zeros((3, 3)), np.zeros(3, dtype=np.int64))
 
 
 @jit

@@ -22,9 +22,9 @@ from scipy.integrate import solve_ivp
 
 from moldfiber.jit import pjit, prange
 from moldfiber.physics.tensors import check_orientation_tensor, realize_field
-from moldfiber.physics.kernels import NWORK, rate_field, rate_point
+from moldfiber.physics.kernels import rate_field, rate_point
 from moldfiber.physics.kinetics import batch, check_velocity_gradient, flat_gradient, resolve
-from moldfiber.solvers.dopri import DP_A, DP_C, DP_E, dopri_point
+from moldfiber.solvers.dopri import DP_A, DP_C, DP_E, dopri_factor, dopri_point, dopri_work
 
 INTEGRATORS = ("dopri5", "rk4", "lsoda")
 
@@ -43,15 +43,9 @@ def dopri_field(A0, L, P, closure, flowdep, t_end, rtol, atol, tol_real, max_ste
     nl = L.shape[0]
     nchunk = min(n, 512)
     for c in prange(nchunk):
-        wk = np.empty((NWORK, 3, 3))
-        lam = np.zeros(3)
-        R = np.zeros((3, 3))
-        K = np.empty((7, 3, 3))
-        y = np.empty((3, 3))
-        yt = np.empty((3, 3))
+        K, y, yt, wk, lam, R, counts = dopri_work()
         times = np.empty(0)
         sampled = np.empty((0, 3, 3))
-        counts = np.zeros(3, dtype=np.int64)
         for m in range(c * n // nchunk, (c + 1) * n // nchunk):
             Lm = L[m if nl > 1 else 0]
             y[:] = A0[m]
@@ -106,10 +100,9 @@ def _dopri_shared(f, y, t_end, rtol, atol, tol_real, max_steps, counts):
             realize_field(y, tol_real, counts)
             k0 = f(t, y) if counts.sum() > before else K[6]
             acc += 1
-            h *= 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
         else:
             rej += 1
-            h *= max(0.1, 0.9 * err ** -0.2)
+        h *= dopri_factor(err)
     return y, acc, rej, t < t_end
 
 

@@ -13,8 +13,8 @@ DOPRI5 kernel of moldfiber (:func:`~moldfiber.solvers.dopri.dopri_point`).
 import numpy as np
 
 from moldfiber.jit import pjit, prange
-from moldfiber.physics.kernels import NWORK, rate_point
-from moldfiber.solvers.dopri import dopri_point
+from moldfiber.physics.kernels import rate_point
+from moldfiber.solvers.dopri import dopri_point, dopri_work
 
 
 @pjit
@@ -32,13 +32,7 @@ def dopri_dense(A0, L, P, closure, flowdep, times, rtol, atol, tol_real, max_ste
     nt = times.shape[0]
     t_end = times[nt - 1] if nt > 0 else 0.0
     for m in prange(n):
-        wk = np.empty((NWORK, 3, 3))
-        lam = np.zeros(3)
-        R = np.zeros((3, 3))
-        K = np.empty((7, 3, 3))
-        y = np.empty((3, 3))
-        yt = np.empty((3, 3))
-        counts = np.zeros(3, dtype=np.int64)
+        K, y, yt, wk, lam, R, counts = dopri_work()
         y[:] = A0[m]
         rate_point(y, L[m], P[m], closure, flowdep, K[0], wk, lam, R)
         t = dopri_point(y, K, L[m], P[m], closure, flowdep, t_end, rtol, atol, True, tol_real, max_steps,
