@@ -100,3 +100,22 @@ def test_unknown_scheme_is_rejected():
     pts, tri, _ = annulus_sector_mesh(2e-3, 5e-3, n_r=2, n_theta=2)
     with pytest.raises(ValueError, match="unknown advection scheme"):
         OrientationTransport(pts, tri, 2, settings={"scheme": "upwind"}, params={"material": "pbt_gf30"})
+
+
+def test_transport_settings_from_a_dict_or_the_dataclass():
+    import dataclasses
+
+    from moldfiber.solvers.transport import OrientationTransport, TransportSettings
+
+    pts, tri, _ = annulus_sector_mesh(2e-3, 5e-3, n_r=2, n_theta=2)
+    s = TransportSettings(coupling="split", tol=3e-5, l_tol=1e-3)
+    assert TransportSettings.of({"coupling": "split", "tol": 3e-5, "l_tol": 1e-3}) == s
+    assert TransportSettings.of(s) is s and TransportSettings.of(None) == TransportSettings()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.tol = 1.0
+    with pytest.raises(TypeError):
+        TransportSettings("split")   # keyword-only
+    tr = OrientationTransport(pts, tri, 2, settings={"coupling": "split", "tol": 3e-5}, params={"material": "pbt_gf30"})
+    assert tr.settings.coupling == tr.coupling == "split" and tr.tol == 3e-5
+    with pytest.raises(ValueError, match=r"unknown transport setting\(s\) 'toll'.*valid settings: coupling, tol"):
+        OrientationTransport(pts, tri, 2, settings={"toll": 1e-5}, params={"material": "pbt_gf30"})

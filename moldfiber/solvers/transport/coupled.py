@@ -45,6 +45,10 @@ the node-layer keeps ``B_i`` (advection only) and is counted as failed. Next to 
 singular corners of recovered velocity gradients) a few node-layers can
 oscillate between sweeps; after ``max_visits`` solves in a step a node-layer
 keeps its last value, and the step's sweeps finish on the others.
+
+The local solve of one node-layer (Newton, the flow-map and sub-stepping
+fallbacks) is :mod:`.node_solve`; this module holds the sweeps and the
+layer-major packing.
 """
 
 import numpy as np
@@ -53,7 +57,7 @@ from moldfiber.jit import jit, pjit, prange
 from moldfiber.physics.kernels import NWORK
 from moldfiber.physics.tensors import VOIGT_I as _I6
 from moldfiber.physics.tensors import VOIGT_J as _J6
-from moldfiber.solvers.transport.node_solve import (  # noqa: F401  (ST_*, N_STATS: the counters' public home)
+from moldfiber.solvers.transport.node_solve import (  # noqa: F401  (ST_*, N_STATS re-exported with the kernel)
     N_STATS, ST_FAILED, ST_FALLBACK, ST_FROZEN, ST_JAC, ST_NEWTON, ST_PROJ, ST_RATES, ST_SKIPS, ST_SWEEPS,
     ST_UPDATES, backward_euler, flow_map, rate6, realize6)
 
