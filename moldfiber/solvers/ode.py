@@ -2,10 +2,10 @@
 
 Integrators (registry :data:`INTEGRATORS`):
 
-* ``dopri5`` (default): Dormand-Prince 5(4) with error control. For a
-  constant L every point takes its own adaptive steps inside one numba
-  kernel (no Python loop over points or steps); for a callable ``L(t)`` the
-  field shares one adaptive step.
+* ``dopri5`` (default): Dormand-Prince 5(4) with error control
+  (:mod:`moldfiber.solvers.dopri`). For a constant L every point takes its
+  own adaptive steps inside one numba kernel (no Python loop over points or
+  steps); for a callable ``L(t)`` the field shares one adaptive step.
 * ``rk4``: classical fixed-step Runge-Kutta, ``n_steps`` steps.
 * ``lsoda``: scipy's LSODA on the whole field (a reference, slow).
 
