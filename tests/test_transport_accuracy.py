@@ -125,7 +125,7 @@ def test_disk_refinement_beyond_the_default_at_tight_tolerance():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="known limitation: the Gauss-Seidel stopping error accumulates along "
+@pytest.mark.xfail(strict=True, reason="known limitation: the Gauss-Seidel stopping error accumulates along "
                                         "the streamlines (at tol 1e-4: 0.0032 at 160 rings -> 0.0040 at 320)")
 def test_disk_refinement_beyond_the_default_at_default_tolerance():
     """160 -> 320 rings at the default solver tolerance: the error should not grow."""

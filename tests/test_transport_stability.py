@@ -256,7 +256,7 @@ def test_split_coupling_every_model(model):
 
 
 @pytest.mark.xfail(strict=True,
-                   reason="reported 2026-12-14: with the quadratic or hybrid closure and no or weak rotary "
+                   reason="with the quadratic or hybrid closure and no or weak rotary "
                           "diffusion, a step over several rings makes the local solves fail (Newton, the "
                           "flow-map and the sub-stepping fallbacks); 6 node-layers keep their advected value")
 def test_jeffery_hybrid_whole_fill_in_one_step():
@@ -271,7 +271,7 @@ def test_jeffery_hybrid_whole_fill_in_one_step():
     assert run.tr.stats.failed_solves == 0
 
 
-#: (model, closure, n_steps) with failed local solves at huge steps, measured 2026-12-14
+#: (model, closure, n_steps) with failed local solves at huge steps
 _HUGE_STEP_FAILURES = {("jeffery", c, n) for c in ("quadratic", "hybrid") for n in (1, 2, 3)} | {
     ("ard", "hybrid", 2), ("ard", "hybrid", 3), ("mrd", "quadratic", 1), ("mrd", "hybrid", 1),
     ("mrd_ard", "quadratic", 1), ("mrd_ard", "hybrid", 1)}
@@ -285,12 +285,12 @@ def test_every_model_and_closure_in_a_few_huge_steps(model, closure, n_steps, re
     """Every registry model and closure with the whole fill in 1-3 steps: realizable, consistent
     counters, no failed local solve.
 
-    Measured 2026-12-14: 12 of 180 runs have failed local solves, all with the quadratic or hybrid
-    closure (jeffery: every n_steps; ard + hybrid: 2, 3; mrd, mrd_ard + quadratic/hybrid: 1); those
-    are expected failures (not strict: the solver's fallbacks are being reworked). About 50 s.
+    12 of 180 runs have failed local solves, all with the quadratic or hybrid closure (jeffery:
+    every n_steps; ard + hybrid: 2, 3; mrd, mrd_ard + quadratic/hybrid: 1); those are strict
+    expected failures: one that starts to pass must leave ``_HUGE_STEP_FAILURES``. About 50 s.
     """
     if (model, closure, n_steps) in _HUGE_STEP_FAILURES:
-        request.applymarker(pytest.mark.xfail(strict=False, reason="failed local solves at huge steps (reported)"))
+        request.applymarker(pytest.mark.xfail(strict=True, reason="failed local solves at huge steps with the quadratic or hybrid closure"))
     run = _fill_disk(n_steps, model=model, closure=closure)
     _assert_realizable(run.tr.A, f"{model} + {closure}, {n_steps} step(s)")
     _assert_counters(run, f"{model} + {closure}, {n_steps} step(s)")
