@@ -1,6 +1,7 @@
 """Benchmark: calibration wall time and evaluations, serial and on two Dask workers.
 
-Run: ``python benchmarks/calibration.py [--repeats 1] [--out benchmarks/results/calibration.json]``
+Run: ``python benchmarks/calibration.py [--repeats 1] [--out DIR]`` (writes ``DIR/calibration.json``,
+default ``out/benchmarks/calibration``)
 (about 1-2 minutes; needs ``../shared/reference/dfs_shear_meyer2020`` or
 ``$MOLDFIBER_DFS_DATA``; numba compilation is cached after the first run).
 
@@ -25,7 +26,6 @@ import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -34,6 +34,8 @@ from moldfiber.solvers.calibrate import MEYER2020_XI, Objective, fit_model, load
 from moldfiber.solvers.calibrate.curves import SHEAR_YX
 from moldfiber.solvers.ode import integrate
 from moldfiber.pipeline.sweep import Runner
+
+from _output import add_out
 
 FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}
 FIXED = {"xi": MEYER2020_XI}
@@ -89,7 +91,7 @@ def per_evaluation(curves, repeats):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--out", default="benchmarks/results/calibration.json")
+    add_out(ap, "calibration")
     args = ap.parse_args()
     one, five = load_meyer2020(10)[:1], load_meyer2020(10)
     fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None)  # compile outside the timings
@@ -126,7 +128,7 @@ def main():
           f"{1e3 * ev['field_integrate_s_per_point_end_time_only']:.2f} ms per point")
     five_wall = rows[1]["wall_time_s"]
     print(f"target: 5-curve two-parameter fit < 20 s: {five_wall:.1f} s -> {'met' if five_wall < 20 else 'MISSED'}")
-    out = Path(args.out)
+    out = args.out / "calibration.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"rows": rows, "dask_startup_s": startup, "per_evaluation": ev,
                                "per_seed_fits_s": {"serial": t_seeds, "dask_2_workers": t_seeds_dist,

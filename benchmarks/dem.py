@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/dem.py [--quick] [--table6]`` (about 10 min here, half of it the 30 % RVE; ``--table6`` adds the
 seed Table 6 RVE over Hencky strain 0.2, about 1-2 min). Prints a table and writes it to
-``benchmarks/results/dem.txt`` (``dem_quick.txt`` with ``--quick``).
+``DIR/dem.txt`` (``dem_quick.txt`` with ``--quick``), ``--out DIR`` (default ``out/benchmarks/dem``).
 
 Every configuration is a random RVE of the growth migration (``generate_rve(method="grow")``,
 seed Table 6 fibers 250 x 10 um, A11 = A33 = 0.45, A22 = 0.1, walls in y and z, periodic in x)
@@ -19,9 +19,10 @@ import argparse
 import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+
+from _output import add_out
 
 from moldfiber.solvers.dem import (
     FiberSpec,
@@ -71,6 +72,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller systems and strain 0.05")
     ap.add_argument("--table6", action="store_true", help="also run the seed Table 6 RVE over Hencky strain 0.2")
+    add_out(ap, "dem")
     args = ap.parse_args(argv)
     strain = 0.05 if args.quick else 0.1
     wy = 3e-4 if args.quick else 6e-4
@@ -123,8 +125,10 @@ def main(argv=None):
         print("\n".join(out[-2:]))
     out.append(f"load average after the run: {os.getloadavg()} on 2 shared cores")
     print(out[-1])
-    dest = Path(__file__).resolve().parent / "results" / ("dem_quick.txt" if args.quick else "dem.txt")
+    args.out.mkdir(parents=True, exist_ok=True)
+    dest = args.out / ("dem_quick.txt" if args.quick else "dem.txt")
     dest.write_text("\n".join(out) + "\n")
+    print(f"wrote {dest}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""Why a slice of the Table 6 layered RVE aligns further than the whole RVE (issue 5).
+"""Why a slice of the Table 6 layered RVE aligns further than the whole RVE.
 
-Run: ``python benchmarks/dem_layered_slice.py [--no-run] [--seeds 10] [--out DIR]``.
+Run: ``python benchmarks/dem_layered_slice.py [--no-run] [--seeds 10] [--table6 DIR] [--out DIR]``.
 A layered RVE (``method="layers"``) holds one direction per layer; the whole Table 6 RVE has
 28 layers, a 600 x 900 x 500 um slice of it (the slow test of tests/test_micro_dynamics.py,
 2503 fibers) 5. The second moments of both are the target, the fourth and higher are not,
@@ -10,15 +10,16 @@ set by how much of the in-plane weight sits near x rather than near z.
 The script compares each RVE with its own fibers without interactions (exact Jeffery orbits,
 :func:`moldfiber.solvers.dem.jeffery.elongation_orbit`, from the t = 0 directions):
 
-* the whole RVE: its t = 0 directions read from ``benchmarks/results/dem_table6/fibers_0000.vtu``
-  and its DEM A(t) from ``orientation.csv`` there (the lead's run, not rerun here);
+* the whole RVE: its t = 0 directions read from ``fibers_0000.vtu`` of a run of
+  ``benchmarks/dem_table6.py`` with the layered RVE (``--table6 DIR``, default
+  ``out/benchmarks/dem_table6``) and its DEM A(t) from ``orientation.csv`` there (not rerun here);
 * the slice (seed 1): generated as in the test and run to Hencky strain 2 (82 s at load 3.0-3.2
   here; ``--no-run`` skips it);
 * slices of seeds 1..``--seeds`` and whole RVEs are not run: only their free-fiber A11, to
   show the spread that few layers give.
 
-Prints the figures and writes ``DIR/summary.json`` (default
-``benchmarks/results/dem_layered_slice``).
+Prints the figures and writes ``DIR/summary.json`` (``--out DIR``, default
+``out/benchmarks/dem_layered_slice``).
 """
 
 import argparse
@@ -34,7 +35,8 @@ from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
 from moldfiber.solvers.dem.jeffery import elongation_orbit
 from moldfiber.solvers.dem.rve import generate_rve, sample_orientations
 
-ROOT = Path(__file__).resolve().parents[1]
+from _output import add_out
+
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A0 = np.diag([0.45, 0.1, 0.45])
 RATE = 0.05
@@ -80,17 +82,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-run", action="store_true", help="skip the DEM run of the slice")
     ap.add_argument("--seeds", type=int, default=10, help="slices of seeds 1..N for the free-fiber spread")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dem_layered_slice"))
+    ap.add_argument("--table6", type=Path, default=Path("out") / "benchmarks" / "dem_table6",
+                    help="output folder of a benchmarks/dem_table6.py run (layered RVE)")
+    add_out(ap, "dem_layered_slice")
     args = ap.parse_args(argv)
-    out = Path(args.out)
+    out = args.out
     out.mkdir(parents=True, exist_ok=True)
     summary = dict(strains=list(STRAINS), xi=FIBER.xi)
     # a random (uncorrelated ACG) sample with the same A: the 'many directions' reference
     p_acg = sample_orientations(A0, 200_000, np.random.default_rng(0))
     summary["acg_free_A"] = free_A(p_acg).round(4).tolist()
     summary["acg_share_px_below_0_15"] = share_normal(p_acg)
-    # the whole Table 6 RVE: the lead's run
-    t6 = ROOT / "benchmarks" / "results" / "dem_table6"
+    # the whole Table 6 RVE: a run of benchmarks/dem_table6.py
+    t6 = args.table6
+    if not (t6 / "fibers_0000.vtu").is_file():
+        ap.error(f"{t6}/fibers_0000.vtu not found: run benchmarks/dem_table6.py --out {t6} first (or give --table6)")
     p_full = read_vtu_directions(t6 / "fibers_0000.vtu")
     dem = np.genfromtxt(t6 / "orientation.csv", delimiter=",", names=True)
     k = [int(np.argmin(np.abs(dem["strain"] - e))) for e in STRAINS]
@@ -133,6 +139,7 @@ def main(argv=None):
             min_gap_over_d=round(float(res.min_gap[1:].min() / FIBER.diameter), 4))
         print("slice seed 1 run", summary["slice_seed1"], flush=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"wrote {out / 'summary.json'}")
 
 
 if __name__ == "__main__":

@@ -25,6 +25,8 @@ from moldfiber.solvers.dem.geometry import closest_params_numpy
 from moldfiber.solvers.dem.neighbours import find_pairs
 from moldfiber.solvers.dem.rve import generate_rve
 
+from _output import add_out, tee
+
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
 
@@ -39,7 +41,14 @@ def main(argv=None):
     ap.add_argument("--min-gap", type=float, default=0.02, help="generation gap, in d")
     ap.add_argument("--friction", type=float, default=0.3, help="fiber-fiber Coulomb coefficient")
     ap.add_argument("--quiet", action="store_true", help="print every 10th step only")
+    add_out(ap, "dem_overlaps")
     args = ap.parse_args(argv)
+    with tee(args.out, "dem_overlaps.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     size = np.array([6e-4, args.height, 5e-4])
     n_layers = max(int(round(args.height / 1.8e-4)), 1)  # about 180 um per layer, as in Table 6
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),

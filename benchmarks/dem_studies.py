@@ -1,7 +1,8 @@
 """The seed paper's section 3.2 studies at sizes that run here: A(t) over Hencky strain in
 planar elongation for several rates, fiber lengths, volume fractions and viscosities.
 
-Run: ``python benchmarks/dem_studies.py --out out/dem_studies [--study rate length ...] [--quick]``
+Run: ``python benchmarks/dem_studies.py [--out DIR] [--study rate length ...] [--quick]`` (default
+``out/benchmarks/dem_studies``)
 (on the shared 2-core machine: the length study about 27 min, 22.5 of them its 1500 um run of
 5500 fibers; the others about 10 min). Writes per run the virtual
 test outputs (CSV, layer CSV, PNG, VTK) under ``OUT/<study>/<label>/``, one plot per study
@@ -206,7 +207,8 @@ def _row(name, label, st, strain, A, free, seconds, seed=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--out", default="out/benchmarks/dem_studies",
+                    help="output folder (default out/benchmarks/dem_studies)")
     ap.add_argument("--study", nargs="*", default=None,
                     help="subset of: rate length volume_fraction viscosity viscosity_fixed_kn")
     ap.add_argument("--quick", action="store_true",

@@ -1,7 +1,7 @@
 """The seed's Table 6 virtual elongational test (PP-GF30), timed.
 
 Run: ``python benchmarks/dem_table6.py [--strain 2.0] [--out DIR]`` (writes A(t), the five
-layers, the plot and VTK to ``DIR``, default ``benchmarks/results/dem_table6``, and prints the
+layers, the plot and VTK to ``DIR``, default ``out/benchmarks/dem_table6``, and prints the
 times, steps and PCG iterations with the load average). The case is
 ``cases/dem/elongation_table6.toml`` (13904 fibers of 250 x 10 um at 18.2 %, 0.05 1/s,
 900 Pa s; a random RVE of the growth migration); ``--strain`` below 2 runs part of it. The
@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _output import add_out
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -28,7 +30,7 @@ def main(argv=None):
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--strain", type=float, default=2.0, help="Hencky strain to run to (the case: 2)")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dem_table6"))
+    add_out(ap, "dem_table6")
     ap.add_argument("--case", default=str(ROOT / "cases" / "dem" / "elongation_table6.toml"))
     args = ap.parse_args(argv)
     from moldfiber.pipeline.dem import run_virtual_test
@@ -61,6 +63,7 @@ def main(argv=None):
                    load_before=load0, load_after=os.getloadavg())
     print(json.dumps(summary, indent=1))
     Path(args.out, "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ import numpy as np
 
 from moldfiber.solvers.dem import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
 
+from _output import add_out, tee
+
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
 
@@ -28,7 +30,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--strain", type=float, default=0.5)
     ap.add_argument("--height", type=float, default=1.2e-3, help="fiber region in y, m")
+    add_out(ap, "dem_tolerance")
     args = ap.parse_args(argv)
+    with tee(args.out, "dem_tolerance.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     d = FIBER.diameter
     rve = generate_rve(fiber=FIBER, size=(6e-4, args.height, 5e-4), volume_fraction=0.182,
                        A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="grow",

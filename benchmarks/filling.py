@@ -22,6 +22,8 @@ from moldfiber.io.materials import load_material
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
 
+from _output import add_out, tee
+
 PLATE = Path(__file__).resolve().parents[1] / "meshes" / "plate.py"
 
 
@@ -45,7 +47,14 @@ def main(argv=None):
     ap.add_argument("--sizes", type=float, nargs="+", default=[1.0e-3, 6.0e-4, 3.8e-4])
     ap.add_argument("--solver", default="auto")
     ap.add_argument("--layers", type=int, default=20)
+    add_out(ap, "filling")
     a = ap.parse_args(argv)
+    with tee(a.out, "filling.txt"):
+        return _run(a)
+
+
+def _run(a):
+    """The benchmark itself (prints its figures)."""
     print(f"load average {os.getloadavg()[0]:.1f}", flush=True)
     run(3e-3, a.solver, a.layers)  # warm-up: numba kernels load from cache / compile
     rows = [run(h, a.solver, a.layers) for h in a.sizes]

@@ -16,7 +16,6 @@ figures are those of a user's second run (compiled kernels are cached on disk).
 import argparse
 import dataclasses
 import os
-import sys
 import tempfile
 import time
 import warnings
@@ -24,8 +23,9 @@ from pathlib import Path
 
 from moldfiber.pipeline.case import load_case, run_case
 
+from _output import add_out, tee
+
 CASES = Path(__file__).resolve().parents[1] / "cases"
-sys.path.insert(0, str(Path(__file__).resolve().parent))   # orientation_rate's helpers
 
 
 def rate_cost_us():
@@ -64,7 +64,14 @@ def main():
     ap.add_argument("--plate-sizes", type=float, nargs="+", default=[1.0e-3, 6.0e-4])
     ap.add_argument("--housing-size", type=float, default=1.5e-3)
     ap.add_argument("--no-housing", action="store_true")
+    add_out(ap, "orientation_cases")
     a = ap.parse_args()
+    with tee(a.out, "orientation_cases.txt"):
+        return _run(a)
+
+
+def _run(a):
+    """The benchmark itself (prints its figures)."""
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load average {os.getloadavg()[0]:.2f}, "
           f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'all')}")
     run("plate", 4e-3, frames=False)  # warm-up: compile
@@ -87,7 +94,7 @@ def main():
               f"{t['other']:.1f} | "
               f"{t['overlap']:.1f} | {t['total']:.1f} | {st['node_layer_steps']} | {st['updates']} | {st['rate_evaluations']} | "
               f"{o['skipped']['steady_fraction']:.0%} | {o['skipped']['mirrored_layers']} |", flush=True)
-    print("Targets (issue 4): the plate at >= 20k nodes, 20 layers, fill + orientation < 60 s; the housing < 180 s.")
+    print("Targets: the plate at >= 20k nodes, 20 layers, fill + orientation < 60 s; the housing < 180 s.")
 
 
 if __name__ == "__main__":

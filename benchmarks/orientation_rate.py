@@ -25,6 +25,8 @@ from moldfiber.solvers.ode import INTEGRATORS, integrate
 from moldfiber.physics.kinetics import resolve
 from moldfiber.physics.kernels import rate_field
 
+from _output import add_out, tee
+
 PARD_RSC = {"model": "pard_rsc", "CI": 0.012, "omega": 0.65, "kappa": 0.28}
 FLOW_DEP = {"model": "flow_dependent", "material": "pbt_gf30"}
 
@@ -138,7 +140,14 @@ def main():
     ap.add_argument("--points", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="1e5 points, 2 repeats")
+    add_out(ap, "orientation_rate")
     args = ap.parse_args()
+    with tee(args.out, "orientation_rate.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     if args.quick:
         args.points, args.repeats = [100_000], 2
     rates = bench_rates(args.points, args.repeats)

@@ -20,6 +20,8 @@ from pathlib import Path
 import moldfiber.solvers.transport.run as run_mod
 from moldfiber.pipeline.case import load_case, run_case
 
+from _output import add_out, tee
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -27,7 +29,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--size", type=float, default=6e-4, help="element size, m (6e-4: 21k nodes)")
     ap.add_argument("--last", type=int, default=30, help="how many of the last steps to print")
+    add_out(ap, "packing_steps")
     a = ap.parse_args(argv)
+    with tee(a.out, "packing_steps.txt"):
+        return _run(a)
+
+
+def _run(a):
+    """The benchmark itself (prints its figures)."""
     case = load_case(ROOT / "cases" / "plate_thermal.toml")
     case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params, "size": a.size}),
                                output=dataclasses.replace(case.output, frames=0, orientation_frames=0))

@@ -1,6 +1,7 @@
 """Benchmark: run time against eigenvalue-RMSD error of the orientation transport (center-gated disk).
 
-Run: ``python benchmarks/run_time_vs_error.py [--quick] [--repeats 1] [--out benchmarks/results]``
+Run: ``python benchmarks/run_time_vs_error.py [--quick] [--repeats 1] [--out DIR]``
+(default ``out/benchmarks/run_time_vs_error``)
 (full: about 6-9 min on 2 cores, most of it the tight-tolerance references;
 ``--quick``: 5 settings with 6 layers, under a minute).
 
@@ -44,7 +45,7 @@ DEFAULT = {"n_r": 80, "n_layers": 10, "steps_per_ring": 1, "tol": 1e-4, "couplin
 SHORT = {"n_r": "n_r", "n_layers": "K", "steps_per_ring": "spr", "tol": "tol", "coupling": "", "closure": ""}
 GEOM = {"r0": 2e-3, "R": 45e-3, "b": 1e-3}   # run_disk_transport's defaults (m)
 MODEL = {"model": "flow_dependent", "material": "pbt_gf30"}
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path("out") / "benchmarks" / "run_time_vs_error"   # under the current folder
 
 
 def setting(**change):

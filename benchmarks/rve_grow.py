@@ -22,6 +22,8 @@ from moldfiber.solvers.dem.chunks import chunk_pairs
 from moldfiber.solvers.dem.geometry import smallest_axis_distance
 from moldfiber.solvers.dem.rve import generate_rve
 
+from _output import add_out, tee
+
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A = np.diag([0.45, 0.1, 0.45])
 
@@ -39,7 +41,14 @@ def main(argv=None):
     ap.add_argument("--attempts", type=int, default=3)
     ap.add_argument("--max-recoveries", type=int, default=4)
     ap.add_argument("--max-iter", type=int, default=30_000)
+    add_out(ap, "rve_grow")
     args = ap.parse_args(argv)
+    with tee(args.out, "rve_grow.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     hl, d = FIBER.length / 2, FIBER.diameter
     for seed in (int(s) for s in args.seeds.split(",")):
         t0 = time.perf_counter()

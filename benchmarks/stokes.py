@@ -12,7 +12,8 @@ linear iterations, seconds per step and per fill (flow / orientation / total), a
 exponent of the per-solve cost against unknowns (least-squares slope of log-log). Material:
 PBT-GF30 (Cross-WLF, 533 K), the seed plate's 2.05e-5 m^3/s; the section takes
 ``2.05e-5 / 0.08`` m^2/s per m of width. The machine's load average is printed beside the
-timings: on a shared machine they are inflated by it. Writes ``benchmarks/results/stokes.json``.
+timings: on a shared machine they are inflated by it. Writes ``DIR/stokes.json`` (``--out DIR``,
+default ``out/benchmarks/stokes``).
 """
 
 import argparse
@@ -28,6 +29,8 @@ from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
 from moldfiber.solvers.transport.volume import make_orientation
 from moldfiber.io.materials import load_material
 from moldfiber.physics.rheology import make_viscosity
+
+from _output import add_out
 
 ROOT = Path(__file__).resolve().parents[1]
 Q = 2.05e-5  # m^3/s
@@ -84,7 +87,7 @@ def main(argv=None):
     ap.add_argument("--no-section", action="store_true")
     ap.add_argument("--max-steps", type=int, default=100000)
     ap.add_argument("--steps", type=int, default=50)
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "stokes.json"))
+    add_out(ap, "stokes")
     a = ap.parse_args(argv)
     out = {"uptime_start": os.getloadavg()}
     rows = []
@@ -118,7 +121,8 @@ def main(argv=None):
                   flush=True)
         _print(rows_h, "3D housing (melt-only Stokes, GMRES + AMG above 10k unknowns), fill with orientation")
         out["housing3d"] = rows_h
-    path = Path(a.out)
+    a.out.mkdir(parents=True, exist_ok=True)
+    path = a.out / "stokes.json"
     path.write_text(json.dumps(out, indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
     print(f"\nwrote {path}")
 

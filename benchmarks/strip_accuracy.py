@@ -1,6 +1,7 @@
 """Gate pressure and front of the end-gated strip against the closed form, per mesh and step count.
 
-Run: ``python benchmarks/strip_accuracy.py`` (about 20 s). The strip of DESIGN.md section 6
+Run: ``python benchmarks/strip_accuracy.py [--out DIR]`` (about 20 s; the table also goes to
+``DIR/strip_accuracy.txt``, default ``out/benchmarks/strip_accuracy``). The strip of DESIGN.md section 6
 (100 x 10 x 2 mm, 1 mm elements, 1e-6 m^3/s; Newtonian 500 Pa s and a power law m = 2e4,
 n = 0.4) on the structured mesh with uniform control volumes (``arrangement = "Right"``), on
 alternating diagonals and on a Delaunay mesh; prints per run the largest relative gate-pressure
@@ -8,6 +9,7 @@ error over all steps (and where), beyond 6 elements, as a share of the final pre
 largest distance of the front (fill fraction 1/2) from the exact front, in elements.
 """
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,8 @@ import numpy as np
 from moldfiber.solvers.hele_shaw import FillSettings, fill
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
+
+from _output import add_out, tee
 
 MESH = Path(__file__).resolve().parents[1] / "meshes" / "strip.py"
 L, W, H, Q, SIZE = 0.1, 0.01, 2.0e-3, 1.0e-6, 1.0e-3
@@ -49,7 +53,15 @@ def run(params, law, steps):
     return np.array(rows)
 
 
-def main():
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_out(ap, "strip_accuracy")
+    args = ap.parse_args(argv)
+    with tee(args.out, "strip_accuracy.txt"):
+        _run()
+
+
+def _run():
     meshes = {"structured Right": dict(size=SIZE, structured=True, arrangement="Right"),
               "alternating": dict(size=SIZE, structured=True, arrangement="Alternate"),
               "Delaunay": dict(size=SIZE, structured=False)}
