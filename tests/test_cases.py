@@ -201,11 +201,16 @@ def test_every_case_file_has_an_entry():
     assert set(REGRESSION) <= set(CASES)
 
 
-def test_every_case_file_says_its_run_command():
-    for name in _case_files():
-        head = "\n".join(line for line in (CASES_DIR / name).read_text().splitlines() if line.startswith("#"))
-        assert re.search(r"moldfiber (run|dem|workflow)|run_config|run_virtual_test", head), \
-            f"cases/{name}: the header comment should say the run command"
+_COMMAND = {"case": "run", "dem": "dem", "calibration": "calibrate", "workflow": "workflow"}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_every_case_file_says_its_run_command_and_cost(name):
+    head = "\n".join(line for line in (CASES_DIR / name).read_text().splitlines() if line.startswith("#"))
+    command = f"moldfiber {_COMMAND[CASES[name]['kind']]} cases/{name} --out "
+    assert command in head, f"cases/{name}: the header comment should say the run command {command!r}"
+    assert re.search(r"\d+(\.\d+)?(-\d+)? ?(s|min)\b|a few s|minutes|a minute", head), \
+        f"cases/{name}: the header comment should say the expected run time"
 
 
 def _load(name):
