@@ -42,7 +42,10 @@ def main(argv=None):
     ap.add_argument("--friction", type=float, default=0.3, help="fiber-fiber Coulomb coefficient")
     ap.add_argument("--quiet", action="store_true", help="print every 10th step only")
     add_out(ap, "dem_overlaps")
+    ap.add_argument("--quick", action="store_true", help="Hencky strain 0.02")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.strain = 0.02
     with tee(args.out, "dem_overlaps.txt"):
         return _run(args)
 

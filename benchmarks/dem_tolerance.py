@@ -31,7 +31,10 @@ def main(argv=None):
     ap.add_argument("--strain", type=float, default=0.5)
     ap.add_argument("--height", type=float, default=1.2e-3, help="fiber region in y, m")
     add_out(ap, "dem_tolerance")
+    ap.add_argument("--quick", action="store_true", help="Hencky strain 0.02 (about 15 s)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.strain = 0.02
     with tee(args.out, "dem_tolerance.txt"):
         return _run(args)
 

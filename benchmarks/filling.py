@@ -48,7 +48,10 @@ def main(argv=None):
     ap.add_argument("--solver", default="auto")
     ap.add_argument("--layers", type=int, default=20)
     add_out(ap, "filling")
+    ap.add_argument("--quick", action="store_true", help="one plate at 3e-3 (a few s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.sizes = [3e-3]
     with tee(a.out, "filling.txt"):
         return _run(a)
 

@@ -65,7 +65,10 @@ def main():
     ap.add_argument("--housing-size", type=float, default=1.5e-3)
     ap.add_argument("--no-housing", action="store_true")
     add_out(ap, "orientation_cases")
+    ap.add_argument("--quick", action="store_true", help="the plate at 4e-3 only (about 30 s)")
     a = ap.parse_args()
+    if a.quick:
+        a.plate_sizes, a.no_housing = [4e-3], True
     with tee(a.out, "orientation_cases.txt"):
         return _run(a)
 

@@ -30,7 +30,10 @@ def main(argv=None):
     ap.add_argument("--size", type=float, default=6e-4, help="element size, m (6e-4: 21k nodes)")
     ap.add_argument("--last", type=int, default=30, help="how many of the last steps to print")
     add_out(ap, "packing_steps")
+    ap.add_argument("--quick", action="store_true", help="the plate at 5e-3 (about 10 s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.size = 5e-3
     with tee(a.out, "packing_steps.txt"):
         return _run(a)
 

@@ -42,7 +42,10 @@ def main(argv=None):
     ap.add_argument("--max-recoveries", type=int, default=4)
     ap.add_argument("--max-iter", type=int, default=30_000)
     add_out(ap, "rve_grow")
+    ap.add_argument("--quick", action="store_true", help="one seed at 10 %% (a few s)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.seeds, args.fraction = "0", 0.1
     with tee(args.out, "rve_grow.txt"):
         return _run(args)
 

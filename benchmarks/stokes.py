@@ -88,7 +88,10 @@ def main(argv=None):
     ap.add_argument("--max-steps", type=int, default=100000)
     ap.add_argument("--steps", type=int, default=50)
     add_out(ap, "stokes")
+    ap.add_argument("--quick", action="store_true", help="the section at 2e-3 and 1.5e-3 only (about 15 s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.sizes = [2e-3, 1.5e-3]
     out = {"uptime_start": os.getloadavg()}
     rows = []
     for size in [] if a.no_section else a.sizes:

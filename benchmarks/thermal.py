@@ -40,7 +40,10 @@ def main(argv=None):
     ap.add_argument("--size", type=float, default=None, help="element size, m (default: the cases')")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None, help="output folder (default: a temporary one)")
+    ap.add_argument("--quick", action="store_true", help="the cases at 5e-3 (about 30 s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.size = 5e-3
     out = a.out or Path(tempfile.mkdtemp(prefix="moldfiber_thermal_bench_"))
     print(f"load average before: {os.getloadavg()}", flush=True)
     for name in CASES:   # warm-up: compile / load the kernels
