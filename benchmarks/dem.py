@@ -70,7 +70,7 @@ def line(label, res, wall, t_gen):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller systems and strain 0.05")
+    ap.add_argument("--quick", action="store_true", help="5 and 18 %% only, smaller systems and strain 0.05")
     ap.add_argument("--table6", action="store_true", help="also run the seed Table 6 RVE over Hencky strain 0.2")
     add_out(ap, "dem")
     args = ap.parse_args(argv)
@@ -94,7 +94,7 @@ def main(argv=None):
         print(out[-1])
         return None if r is None else (res, wall)
 
-    for vf in (0.05, 0.18, 0.25, 0.30):
+    for vf in (0.05, 0.18) if args.quick else (0.05, 0.18, 0.25, 0.30):
         case(f"random {100 * vf:.0f} %", vf, (6e-4, wy, 5e-4))
     out.append("scaling with fiber count (random 18 %, 600 x w x 500 um):")
     print(out[-1])
