@@ -311,7 +311,7 @@ def _run_fill_case(name, tmp_path):
         # V / Q); the regression value below pins it
         assert sw * V / Q * (1 - 1e-9) <= t_fill <= (1 + 2 * (1 - sw)) * V / Q, \
             f"{name}: fill time {t_fill}, V / Q {V / Q}, switchover {sw}"
-    measured = {"max_pressure_Pa": value(s, "max_pressure_Pa"), "fill_time_s": t_fill}
+    measured = {"max_pressure_Pa": float(value(s, "max_pressure_Pa")), "fill_time_s": float(t_fill)}
     if case.packing is not None:
         pk = s["packing"]
         assert isinstance(pk, dict) and "gate frozen" in pk["end_reason"], f"{name}: packing {pk}"
