@@ -313,10 +313,9 @@ def _run_fill_case(name, tmp_path):
             f"{name}: fill time {t_fill}, V / Q {V / Q}, switchover {sw}"
     measured = {"max_pressure_Pa": float(value(s, "max_pressure_Pa")), "fill_time_s": float(t_fill)}
     if case.packing is not None:
-        pk = s["packing"]
-        assert isinstance(pk, dict) and "gate frozen" in pk["end_reason"], f"{name}: packing {pk}"
-        measured.update(gate_frozen_at_s=float(pk["gate_frozen_at_s"]),
-                        volumetric_shrinkage=float(pk["volumetric_shrinkage"]))
+        assert "gate frozen" in value(s, "end_reason"), f"{name}: packing ended: {value(s, 'end_reason')}"
+        measured.update(gate_frozen_at_s=float(value(s, "gate_frozen_at_s")),
+                        volumetric_shrinkage=float(value(s, "volumetric_shrinkage")))
     if case.orientation is not None:
         _check_orientation_field(out, name)
     return case, s, V, measured
