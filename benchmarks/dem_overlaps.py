@@ -12,6 +12,9 @@ The same check (then by an instrumented copy of ``simulate``) found the cause of
 overlaps: nearly parallel pairs crossing in the middle of their overlap. Measured 2026-12-15
 07:10 UTC (load 2.0, 2503 fibers, strain 1, 27 s): no overlapping pair at any step, smallest
 wall gap 0.0093 d.
+
+What it prints is also written to ``DIR/dem_overlaps.txt`` (``--out DIR``, default
+``out/benchmarks/dem_overlaps``); ``--quick`` runs a short version.
 """
 
 import argparse

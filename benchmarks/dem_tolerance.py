@@ -10,6 +10,9 @@ the strain per step, gap_fraction 0.2), and the smallest gap. The default settin
 (``StepControl``) come from this table; "explicit" is the scheme before the implicit films
 (resistance at the start-of-step gap, max_move 0.2 d). The directions and centres of single
 fibers diverge between any two settings (the packing is chaotic), the RVE's A does not.
+
+What it prints is also written to ``DIR/dem_tolerance.txt`` (``--out DIR``, default
+``out/benchmarks/dem_tolerance``); ``--quick`` runs a short version.
 """
 
 import argparse

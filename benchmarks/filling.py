@@ -8,6 +8,9 @@ against node count (least-squares slope of log cost on log N).
 
 Material: PBT-GF30 (Cross-WLF, 533 K), 2.05e-5 m^3/s (0.63 s fill, as in the
 seed paper's plate).
+
+What it prints is also written to ``DIR/filling.txt`` (``--out DIR``, default
+``out/benchmarks/filling``); ``--quick`` runs a short version.
 """
 
 import argparse

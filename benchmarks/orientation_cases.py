@@ -11,6 +11,9 @@ counters (node-layer steps, solves, rate evaluations, what was skipped).
 
 A warm-up run on a coarse plate compiles the numba kernels first, so the
 figures are those of a user's second run (compiled kernels are cached on disk).
+
+What it prints is also written to ``DIR/orientation_cases.txt`` (``--out DIR``, default
+``out/benchmarks/orientation_cases``); ``--quick`` runs a short version.
 """
 
 import argparse

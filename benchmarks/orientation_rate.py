@@ -12,6 +12,9 @@ Prints
    tight-tolerance dopri5 reference) for every integrator, so a user can pick
    one.
 Timings are the best of several repeats (the machine may be shared).
+
+What it prints is also written to ``DIR/orientation_rate.txt`` (``--out DIR``, default
+``out/benchmarks/orientation_rate``); ``--quick`` runs a short version.
 """
 
 import argparse

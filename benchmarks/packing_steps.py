@@ -7,6 +7,9 @@ local kinetics solves did (rate evaluations, updates, Newton iterations, flow-ma
 solves), then the packing totals. This is how the first packing step after the jump to the holding
 pressure was found to cost 40M rate evaluations (it is now split: ``[packing] start_substeps``).
 Timings on a shared machine are inflated; the counts are not.
+
+What it prints is also written to ``DIR/packing_steps.txt`` (``--out DIR``, default
+``out/benchmarks/packing_steps``); ``--quick`` runs a short version.
 """
 
 import argparse

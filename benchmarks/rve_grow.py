@@ -9,6 +9,9 @@ independent of the generator: the smallest axis distance over all pairs and peri
 (brute force, numpy) in d, the largest wall penetration in d, |A - target|, and the
 randomness figures: the share of neighbour pairs (axis distance < 1.5 d) parallel within
 2 degrees and their mean cos^2 (uncorrelated directions: |A|^2 = 0.415; a layered RVE: 0.998).
+
+What it prints is also written to ``DIR/rve_grow.txt`` (``--out DIR``, default
+``out/benchmarks/rve_grow``); ``--quick`` runs a short version.
 """
 
 import argparse
