@@ -81,15 +81,15 @@ CASES = {
                               "start and at full", time_s=4),
     "disk.toml": dict(kind="case", coarse={"mesh": {"params": {"size": 4e-3}}, "numerics": {"layers": 7},
                                           "output": _ONE_FRAME},
-                      checks="fill time = mesh volume / Q and pi (R^2 - r0^2) h / Q; Newtonian gate pressure "
-                             "closed form", time_s=5),
+                      checks="mesh volume = pi (R^2 - r0^2) h; 0.99 V / Q <= fill time <= 1.02 V / Q (switchover "
+                             "at 99 %) and its regression value; Newtonian gate pressure closed form", time_s=5),
     "plate.toml": dict(kind="case", coarse={"mesh": {"params": {"size": 4e-3}}, "numerics": {"layers": 6},
                                            "output": _ONE_FRAME},
-                       checks="fill time = mesh volume / Q and (80 x 80 + 10 x 5) mm x 2 mm / Q; pressure "
-                              "regression", time_s=4),
+                       checks="mesh volume = (80 x 80 + 10 x 5) mm x 2 mm; 0.99 V / Q <= fill time <= 1.02 V / Q; "
+                              "fill time and pressure regression", time_s=4),
     "housing.toml": dict(kind="case", coarse={"mesh": {"params": {"size": 4e-3}}, "numerics": {"layers": 6},
                                              "output": _ONE_FRAME},
-                         checks="fill time = mesh volume / Q; pressure regression", time_s=5),
+                         checks="0.99 V / Q <= fill time <= 1.02 V / Q; fill time and pressure regression", time_s=5),
     "strip_thermal.toml": dict(kind="case", coarse={"mesh": {"params": {"size": 4e-3}}, "numerics": {"layers": 6},
                                                     "packing": {"steps": 10}, "output": _ONE_FRAME},
                                checks="99 % of L W H / Q <= fill time; pressure, gate freeze, shrinkage regression",
@@ -133,7 +133,7 @@ CASES = {
     "workflow/plate_chain.toml": dict(kind="workflow", time_s=25,
                                       coarse={"dem_strain": {"shear": 0.5, "elongation": 0.3}, "dem_n_out": 5,
                                               "popsize": 6, "size": 4e-3},
-                                      checks="every stage; the fits' rms; plate fill time = mesh volume / Q"),
+                                      checks="every stage; trace of the DEM A; the fits' rms; the plate's fill time bounds and regression"),
 }
 
 # Regression values where no independent reference exists: (value, rtol, why). The coarse runs are
