@@ -12,6 +12,9 @@ The same check (then by an instrumented copy of ``simulate``) found the cause of
 overlaps: nearly parallel pairs crossing in the middle of their overlap. Measured 2026-12-15
 07:10 UTC (load 2.0, 2503 fibers, strain 1, 27 s): no overlapping pair at any step, smallest
 wall gap 0.0093 d.
+
+What it prints is also written to ``DIR/dem_overlaps.txt`` (``--out DIR``, default
+``out/benchmarks/dem_overlaps``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -24,6 +27,8 @@ from moldfiber.solvers.dem import FiberSpec, InteractionParams, PlanarElongation
 from moldfiber.solvers.dem.geometry import closest_params_numpy
 from moldfiber.solvers.dem.neighbours import find_pairs
 from moldfiber.solvers.dem.rve import generate_rve
+
+from _output import add_out, tee
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
@@ -39,7 +44,17 @@ def main(argv=None):
     ap.add_argument("--min-gap", type=float, default=0.02, help="generation gap, in d")
     ap.add_argument("--friction", type=float, default=0.3, help="fiber-fiber Coulomb coefficient")
     ap.add_argument("--quiet", action="store_true", help="print every 10th step only")
+    add_out(ap, "dem_overlaps")
+    ap.add_argument("--quick", action="store_true", help="Hencky strain 0.02")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.strain = 0.02
+    with tee(args.out, "dem_overlaps.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     size = np.array([6e-4, args.height, 5e-4])
     n_layers = max(int(round(args.height / 1.8e-4)), 1)  # about 180 um per layer, as in Table 6
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),

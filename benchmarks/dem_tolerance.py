@@ -10,6 +10,9 @@ the strain per step, gap_fraction 0.2), and the smallest gap. The default settin
 (``StepControl``) come from this table; "explicit" is the scheme before the implicit films
 (resistance at the start-of-step gap, max_move 0.2 d). The directions and centres of single
 fibers diverge between any two settings (the packing is chaotic), the RVE's A does not.
+
+What it prints is also written to ``DIR/dem_tolerance.txt`` (``--out DIR``, default
+``out/benchmarks/dem_tolerance``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -21,6 +24,8 @@ import numpy as np
 
 from moldfiber.solvers.dem import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
 
+from _output import add_out, tee
+
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
 
@@ -28,7 +33,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--strain", type=float, default=0.5)
     ap.add_argument("--height", type=float, default=1.2e-3, help="fiber region in y, m")
+    add_out(ap, "dem_tolerance")
+    ap.add_argument("--quick", action="store_true", help="Hencky strain 0.02 (about 15 s)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.strain = 0.02
+    with tee(args.out, "dem_tolerance.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     d = FIBER.diameter
     rve = generate_rve(fiber=FIBER, size=(6e-4, args.height, 5e-4), volume_fraction=0.182,
                        A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="grow",

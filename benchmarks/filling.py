@@ -8,6 +8,9 @@ against node count (least-squares slope of log cost on log N).
 
 Material: PBT-GF30 (Cross-WLF, 533 K), 2.05e-5 m^3/s (0.63 s fill, as in the
 seed paper's plate).
+
+What it prints is also written to ``DIR/filling.txt`` (``--out DIR``, default
+``out/benchmarks/filling``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -21,6 +24,8 @@ from moldfiber.solvers.hele_shaw import FillSettings, fill
 from moldfiber.io.materials import load_material
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
+
+from _output import add_out, tee
 
 PLATE = Path(__file__).resolve().parents[1] / "meshes" / "plate.py"
 
@@ -45,7 +50,17 @@ def main(argv=None):
     ap.add_argument("--sizes", type=float, nargs="+", default=[1.0e-3, 6.0e-4, 3.8e-4])
     ap.add_argument("--solver", default="auto")
     ap.add_argument("--layers", type=int, default=20)
+    add_out(ap, "filling")
+    ap.add_argument("--quick", action="store_true", help="one plate at 3e-3 (a few s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.sizes = [3e-3]
+    with tee(a.out, "filling.txt"):
+        return _run(a)
+
+
+def _run(a):
+    """The benchmark itself (prints its figures)."""
     print(f"load average {os.getloadavg()[0]:.1f}", flush=True)
     run(3e-3, a.solver, a.layers)  # warm-up: numba kernels load from cache / compile
     rows = [run(h, a.solver, a.layers) for h in a.sizes]

@@ -12,6 +12,9 @@ Prints
    tight-tolerance dopri5 reference) for every integrator, so a user can pick
    one.
 Timings are the best of several repeats (the machine may be shared).
+
+What it prints is also written to ``DIR/orientation_rate.txt`` (``--out DIR``, default
+``out/benchmarks/orientation_rate``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -24,6 +27,8 @@ import numpy as np
 from moldfiber.solvers.ode import INTEGRATORS, integrate
 from moldfiber.physics.kinetics import resolve
 from moldfiber.physics.kernels import rate_field
+
+from _output import add_out, tee
 
 PARD_RSC = {"model": "pard_rsc", "CI": 0.012, "omega": 0.65, "kappa": 0.28}
 FLOW_DEP = {"model": "flow_dependent", "material": "pbt_gf30"}
@@ -138,7 +143,14 @@ def main():
     ap.add_argument("--points", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="1e5 points, 2 repeats")
+    add_out(ap, "orientation_rate")
     args = ap.parse_args()
+    with tee(args.out, "orientation_rate.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     if args.quick:
         args.points, args.repeats = [100_000], 2
     rates = bench_rates(args.points, args.repeats)

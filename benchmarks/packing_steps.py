@@ -7,6 +7,9 @@ local kinetics solves did (rate evaluations, updates, Newton iterations, flow-ma
 solves), then the packing totals. This is how the first packing step after the jump to the holding
 pressure was found to cost 40M rate evaluations (it is now split: ``[packing] start_substeps``).
 Timings on a shared machine are inflated; the counts are not.
+
+What it prints is also written to ``DIR/packing_steps.txt`` (``--out DIR``, default
+``out/benchmarks/packing_steps``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -20,6 +23,8 @@ from pathlib import Path
 import moldfiber.solvers.transport.run as run_mod
 from moldfiber.pipeline.case import load_case, run_case
 
+from _output import add_out, tee
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -27,7 +32,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--size", type=float, default=6e-4, help="element size, m (6e-4: 21k nodes)")
     ap.add_argument("--last", type=int, default=30, help="how many of the last steps to print")
+    add_out(ap, "packing_steps")
+    ap.add_argument("--quick", action="store_true", help="the plate at 5e-3 (about 10 s)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.size = 5e-3
+    with tee(a.out, "packing_steps.txt"):
+        return _run(a)
+
+
+def _run(a):
+    """The benchmark itself (prints its figures)."""
     case = load_case(ROOT / "cases" / "plate_thermal.toml")
     case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params, "size": a.size}),
                                output=dataclasses.replace(case.output, frames=0, orientation_frames=0))

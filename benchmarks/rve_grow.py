@@ -9,6 +9,9 @@ independent of the generator: the smallest axis distance over all pairs and peri
 (brute force, numpy) in d, the largest wall penetration in d, |A - target|, and the
 randomness figures: the share of neighbour pairs (axis distance < 1.5 d) parallel within
 2 degrees and their mean cos^2 (uncorrelated directions: |A|^2 = 0.415; a layered RVE: 0.998).
+
+What it prints is also written to ``DIR/rve_grow.txt`` (``--out DIR``, default
+``out/benchmarks/rve_grow``); ``--quick`` runs a short version.
 """
 
 import argparse
@@ -21,6 +24,8 @@ from moldfiber.solvers.dem import FiberSpec
 from moldfiber.solvers.dem.chunks import chunk_pairs
 from moldfiber.solvers.dem.geometry import smallest_axis_distance
 from moldfiber.solvers.dem.rve import generate_rve
+
+from _output import add_out, tee
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A = np.diag([0.45, 0.1, 0.45])
@@ -39,7 +44,17 @@ def main(argv=None):
     ap.add_argument("--attempts", type=int, default=3)
     ap.add_argument("--max-recoveries", type=int, default=4)
     ap.add_argument("--max-iter", type=int, default=30_000)
+    add_out(ap, "rve_grow")
+    ap.add_argument("--quick", action="store_true", help="one seed at 10 %% (a few s)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.seeds, args.fraction = "0", 0.1
+    with tee(args.out, "rve_grow.txt"):
+        return _run(args)
+
+
+def _run(args):
+    """The benchmark itself (prints its figures)."""
     hl, d = FIBER.length / 2, FIBER.diameter
     for seed in (int(s) for s in args.seeds.split(",")):
         t0 = time.perf_counter()
