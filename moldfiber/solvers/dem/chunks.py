@@ -11,7 +11,7 @@ import numpy as np
 
 from moldfiber.jit import jit
 from moldfiber.solvers.dem.geometry import closest_params
-from moldfiber.solvers.dem.neighbours import cell_sort
+from moldfiber.solvers.dem.cells import cell_sort
 
 
 @jit

@@ -1,6 +1,6 @@
 """Locally aligned random fiber directions with an exact orientation tensor.
 
-The angular central Gaussian of :func:`moldfiber.solvers.dem.rve.sample_orientations`
+The angular central Gaussian of :func:`moldfiber.solvers.dem.acg.sample_orientations`
 applied to a smooth Gaussian random vector field instead of independent normal
 vectors: neighbours point alike, the one-fiber distribution is unchanged.
 The starting directions of :mod:`moldfiber.solvers.dem.grow`.
@@ -13,18 +13,18 @@ Tyler, Ann. Stat. 15 (1987) 234 (ACG); Shinozuka, Deodatis, Appl. Mech. Rev. 44
 
 import numpy as np
 
+from moldfiber.solvers.dem.acg import acg_match
+
 
 def correlated_orientations(A, x, size, periodic, xi, beta, rng, n_modes=64, tol=1e-12, max_iter=200):
     """Unit directions (N, 3) at centres x (N, 3) with ``mean(p p) = A`` to round-off, locally
     aligned over the correlation length ``xi`` (m): the angular central Gaussian
-    ``p = M z / |M z|`` of :func:`~moldfiber.solvers.dem.rve.sample_orientations` with
+    ``p = M z / |M z|`` of :func:`~moldfiber.solvers.dem.acg.sample_orientations` with
     ``z = sqrt(1 - beta^2) g(x) + beta e``, g a smooth Gaussian random vector field (a sum of
     ``n_modes`` random Fourier modes of the covariance ``exp(-r^2 / (2 xi^2))``, wave numbers
     rounded to the period in periodic directions) and e independent normal noise. Every z is
     standard normal, so the one-fiber distribution is the ACG of the uncorrelated sampler;
     neighbours within ``xi`` point alike (``beta`` sets the scatter between them)."""
-    from moldfiber.solvers.dem.rve import acg_match  # here: rve imports this module
-
     n = len(x)
     k = rng.normal(size=(3, n_modes, 3)) / xi
     for d in range(3):

@@ -6,7 +6,7 @@ about 5.4 d/l = 22 % for isotropic orientations). Locally parallel fibers pack f
 denser, and the orientation tensor only constrains the average. So the region is cut
 into layers normal to y (the thickness direction of the planar elongation); layer k
 holds ``n / n_layers`` parallel fibers of direction ``q_k``, with the ``q_k`` drawn
-such that ``mean(q_k q_k) = A`` exactly (:func:`~moldfiber.solvers.dem.rve.sample_orientations`).
+such that ``mean(q_k q_k) = A`` exactly (:func:`~moldfiber.solvers.dem.acg.sample_orientations`).
 In its layer each fiber is a node of a hexagonal lattice of columns normal to ``q_k``
 (column spacing s, the largest for which the layer still holds its fibers), with a
 random shift of every column along ``q_k`` and an end gap of ``sep`` between fibers of
@@ -25,6 +25,7 @@ random packing at the same A.
 
 import numpy as np
 
+from moldfiber.solvers.dem.acg import sample_orientations
 from moldfiber.solvers.dem.neighbours import find_pairs
 
 
@@ -115,7 +116,6 @@ def layered_start(*, n, A, size, periodic, hl, a, sep, rng, n_layers=None, jitte
         degenerate eigenvectors (for A = diag(0.45, 0.1, 0.45): about y, so the in-plane angles vary).
 
     Raises RuntimeError when no layer count lets every layer hold its fibers."""
-    from moldfiber.solvers.dem.rve import sample_orientations
 
     size = np.asarray(size, float)
     lo0 = -0.5 * size

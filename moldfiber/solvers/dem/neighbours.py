@@ -14,6 +14,8 @@ the exact segment-segment distance on its minimum image, so a pair is listed onc
 import numpy as np
 
 from moldfiber.jit import jit, pjit, prange
+from moldfiber.solvers.dem.cells import cell_sort
+from moldfiber.solvers.dem.chunks import chunk_pairs
 from moldfiber.solvers.dem.geometry import closest_params, min_image
 
 
@@ -37,22 +39,6 @@ def _bin(x, lo, size, ncell, periodic):
         _cell_of(x[i], lo, size, ncell, periodic, c3)
         cid[i] = (c3[0] * ncell[1] + c3[1]) * ncell[2] + c3[2]
     return cell_sort(cid, ntot)
-
-
-@jit
-def cell_sort(cid, ntot):
-    """Counting sort of items by cell id: ``order[start[c]:start[c + 1]]`` are the items of cell c."""
-    start = np.zeros(ntot + 1, np.int64)
-    for i in range(cid.size):
-        start[cid[i] + 1] += 1
-    for c in range(ntot):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(cid.size, np.int64)
-    for i in range(cid.size):
-        order[fill[cid[i]]] = i
-        fill[cid[i]] += 1
-    return start, order
 
 
 @jit
@@ -245,8 +231,6 @@ def find_pairs(x, p, half_length, cut, lo, size, periodic, le_offset=0.0):
     if x.shape[0] >= 32 and le_offset == 0.0:
         # fiber chunks in cells: 3-4 times faster where fibers point every way (the same pairs;
         # 13904 fibers of the seed Table 6 RVE, 0.61 s against 1.81 s)
-        from moldfiber.solvers.dem.chunks import chunk_pairs  # here: chunks imports this module
-
         return chunk_pairs(x, p, float(half_length), float(cut), lo, size, per)
     lo = np.array(lo, float)
     size = size.copy()
