@@ -33,11 +33,12 @@ def rate_cost_us():
     import numba
     import numpy as np
 
+    from moldfiber.io.materials import orientation_sets
     from moldfiber.physics.kinetics import resolve
     from moldfiber.physics.kernels import rate_field
     from orientation_rate import best_time, random_field
 
-    kin = resolve("flow_dependent", material="pbt_gf30")
+    kin = resolve("flow_dependent", **orientation_sets("pbt_gf30"))
     A, L = random_field(20000, np.random.default_rng(0), scale=100.0)
     out = np.empty_like(A)
     old = numba.get_num_threads()

@@ -22,11 +22,12 @@ import numba
 import numpy as np
 
 from moldfiber.solvers.ode import INTEGRATORS, integrate
+from moldfiber.io.materials import orientation_sets
 from moldfiber.physics.kinetics import resolve
 from moldfiber.physics.kernels import rate_field
 
 PARD_RSC = {"model": "pard_rsc", "CI": 0.012, "omega": 0.65, "kappa": 0.28}
-FLOW_DEP = {"model": "flow_dependent", "material": "pbt_gf30"}
+FLOW_DEP = {"model": "flow_dependent", **orientation_sets("pbt_gf30")}
 
 
 def random_field(n, rng, scale=1.0):

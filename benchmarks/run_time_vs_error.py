@@ -37,13 +37,15 @@ from unittest import mock
 import numba
 import numpy as np
 
+from moldfiber.io.materials import orientation_sets
 from moldfiber.solvers.transport import disk
 
 DEFAULT = {"n_r": 80, "n_layers": 10, "steps_per_ring": 1, "tol": 1e-4, "coupling": "implicit",
            "closure": "ibof"}
 SHORT = {"n_r": "n_r", "n_layers": "K", "steps_per_ring": "spr", "tol": "tol", "coupling": "", "closure": ""}
 GEOM = {"r0": 2e-3, "R": 45e-3, "b": 1e-3}   # run_disk_transport's defaults (m)
-MODEL = {"model": "flow_dependent", "material": "pbt_gf30"}
+MODEL = {"model": "flow_dependent"}
+PARAMS = orientation_sets("pbt_gf30")  # the flow-dependent sets of PBT-GF30
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -118,7 +120,7 @@ def precompute(cache, settings, workers):
     for s in settings:
         for z in disk.gap_layers(s["n_layers"]) * GEOM["b"]:
             kw = {"r0": GEOM["r0"], "b": GEOM["b"], "model": MODEL["model"], "closure": s["closure"],
-                  "material": MODEL["material"]}
+                  **PARAMS}
             jobs.setdefault(cache.key(z, kw), (z, kw))
     t0 = time.perf_counter()
     order = sorted(jobs, key=lambda k: -jobs[k][0])  # next to the wall first: the stiffest, slowest ones
@@ -138,7 +140,7 @@ def run(s, repeats):
             warnings.simplefilter("ignore", RuntimeWarning)
             res = disk.run_disk_transport(n_r=s["n_r"], n_layers=s["n_layers"], steps_per_ring=s["steps_per_ring"],
                                           tol=s["tol"], coupling=s["coupling"], closure=s["closure"],
-                                          model=MODEL["model"])
+                                          model=MODEL["model"], params=PARAMS)
         if best is None or res["wall_time_s"] < best[0]["wall_time_s"]:
             best = (res, load)
     res, load = best
@@ -234,7 +236,7 @@ def plot(rows, front, path, title):
 
 def warm_up(cache):
     """Compile / load numba kernels (both couplings) and check the cached reference against a direct call."""
-    tiny = {"n_r": 6, "n_layers": 1, "model": MODEL["model"]}
+    tiny = {"n_r": 6, "n_layers": 1, "model": MODEL["model"], "params": PARAMS}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         direct = disk.run_disk_transport(**tiny)["rmsd"]

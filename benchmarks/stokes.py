@@ -28,6 +28,7 @@ from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
 from moldfiber.solvers.transport.volume import make_orientation
 from moldfiber.io.materials import load_material
 from moldfiber.physics.rheology import make_viscosity
+from moldfiber.io.materials import orientation_sets
 
 ROOT = Path(__file__).resolve().parents[1]
 Q = 2.05e-5  # m^3/s
@@ -39,7 +40,7 @@ def _viscosity():
 
 def run_one(script, dim, params, *, steps, max_steps=100000, flow_rate):
     cav = load_volume_mesh(ROOT / "meshes" / script, dim=dim, params=params)
-    ori = make_orientation(cav, model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"})
+    ori = make_orientation(cav, model="flow_dependent", closure="ibof", params=orientation_sets("pbt_gf30"))
     t0 = time.perf_counter()
     res = stokes_fill(cav, _viscosity(), flow_rate=flow_rate, callback=ori,
                       settings=StokesSettings(steps=steps, max_steps=max_steps))

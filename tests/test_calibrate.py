@@ -16,11 +16,10 @@ from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 from moldfiber.post.calibration_plots import write_outputs
 from moldfiber.solvers.calibrate.kernel import dopri_dense
 from moldfiber.pipeline.case import OrientationConfig
-from moldfiber.io.materials import load_material, read_toml
+from moldfiber.io.materials import load_material, orientation_sets, read_toml
 from moldfiber.physics.models import MODELS
 from moldfiber.solvers.ode import integrate, integrate_history
 from moldfiber.physics.kinetics import resolve
-from moldfiber.physics.flow_dependent import branches_from_material
 
 SHEAR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # L[0, 1] = G = 1/s
 ELONG = np.diag([1.0, -1.0, 0.0])  # planar elongation, e = 1/s
@@ -124,10 +123,10 @@ def test_flow_dependent_chain_recovers_both_sets(tmp_path):
         assert abs(got["shear"][k] - known["shear"][k]) < 1e-3 * known["shear"][k], (k, got["shear"])
     assert abs(got["elongation"]["CI"] - 0.0019) < 2e-6, got["elongation"]
     path = out["files"]["toml"]
-    sets = branches_from_material(path)  # the preset reader takes the file
+    sets = orientation_sets(path)  # the preset reader takes the file
     assert sets["shear"]["D2"] == pytest.approx(0.65, rel=1e-3) and load_material(path)["name"] == "flow_dependent"
     for c in (shear, elong):
-        A = integrate_history(ISO, c.L, c.times, model="flow_dependent", material=path, **TIGHT)
+        A = integrate_history(ISO, c.L, c.times, model="flow_dependent", **sets, **TIGHT)
         assert np.abs(A - c.A).max() < 1e-4
 
 
@@ -185,7 +184,7 @@ def test_synthetic_chain_case_recovers_table7(tmp_path):
     for k, v in t7.items():
         assert abs(p["shear"][k] - v) < 0.02 * v, f"shear {k} = {p['shear'][k]:.5g}, Table 7: {v}"
     assert abs(p["elongation"]["CI"] - 0.0019) < 0.05 * 0.0019, p["elongation"]
-    sets = branches_from_material(out["files"]["toml"])
+    sets = orientation_sets(out["files"]["toml"])
     assert sets["elongation"]["kappa"] == 1.0 and sets["shear"]["D1"] == 1.0
 
 

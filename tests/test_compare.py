@@ -27,6 +27,7 @@ from moldfiber.io.reference import (
     read_reference,
     write_orientation_profile,
 )
+from moldfiber.io.materials import orientation_sets
 
 CASE = "cases/plate.toml"
 POSITIONS = ("pos1", "pos2", "pos3")
@@ -335,7 +336,7 @@ def test_model_comparison_writes_table8(tmp_path, rng):
         "mrd": ("mrd", {"CI": 0.012, "D1": 1.0, "D2": 0.8, "D3": 0.15, "xi": 1.0}, "ibof", "isotropic"),
         "pard_rsc_shear": ("pard_rsc", {"CI": 0.012, "omega": 0.65, "kappa": 0.28, "xi": 1.0}, "ibof", "isotropic"),
         "pard_rsc_elongation": ("rsc", {"CI": 0.0019, "kappa": 1.0, "xi": 1.0}, "ibof", "isotropic"),
-        "flow_dependent": ("flow_dependent", {"material": "pbt_gf30"}, "ibof", "isotropic"),
+        "flow_dependent": ("flow_dependent", orientation_sets("pbt_gf30"), "ibof", "isotropic"),
     }
     assert all(progress is False for *_, progress in runner.calls)
     assert set(res["models"]) == set(labels) and all(m["wall_time_s"] >= 0 for m in res["models"].values())

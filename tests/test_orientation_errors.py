@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import simple_shear
 
+from moldfiber.io.materials import with_orientation_sets
 from moldfiber.solvers.ode import integrate
 from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.physics.kinetics import rate
@@ -95,10 +96,8 @@ PARAM_BAD = {
                                    r"model 'folgar_tucker': unknown parameter\(s\) kappa"),
     "missing CI": ({"model": "rsc", "kappa": 0.5}, r"model 'rsc': missing parameter\(s\) CI"),
     "missing kappa and omega": ({"model": "pard_rsc", "CI": 0.01}, r"missing parameter\(s\) omega, kappa"),
-    "flow_dependent material and shear": ({"model": "flow_dependent", "material": "pbt_gf30", **FLOWDEP},
-                                          r"either material or shear/elongation parameters, not both"),
-    "unknown material": ({"model": "flow_dependent", "material": "pa66_gf50"},
-                         r"unknown material preset 'pa66_gf50'; valid presets: .*pbt_gf30"),
+    "flow_dependent material name": ({"model": "flow_dependent", "material": "pbt_gf30"},
+                                     r"a material preset is read by the caller.*orientation_sets"),
     "flow_dependent missing elongation": ({"model": "flow_dependent", "shear": FLOWDEP["shear"]},
                                           r"missing elongation parameters"),
     "flow_dependent misspelt branch key": (
@@ -113,6 +112,20 @@ PARAM_BAD = {
     "flow_dependent unknown top-level": ({"model": "flow_dependent", "CI": 0.01, **FLOWDEP},
                                          r"model 'flow_dependent': unknown parameter\(s\) CI"),
 }
+
+
+MATERIAL_BAD = {
+    "material and shear": ({"material": "pbt_gf30", **FLOWDEP},
+                           r"either material or shear/elongation parameters, not both"),
+    "unknown material": ({"material": "pa66_gf50"}, r"unknown material preset 'pa66_gf50'; valid presets: .*pbt_gf30"),
+}
+
+
+@pytest.mark.parametrize("case", list(MATERIAL_BAD))
+def test_bad_material_parameters(case):
+    params, msg = MATERIAL_BAD[case]
+    with pytest.raises(ValueError, match=msg):
+        with_orientation_sets(params)
 
 
 @pytest.mark.parametrize("case", list(PARAM_BAD))

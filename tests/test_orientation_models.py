@@ -12,6 +12,7 @@ import pytest
 from conftest import (planar_elongation, random_orientation, random_velocity_gradient, rigid_rotation,
                       simple_shear, typical_params, uniaxial_elongation)
 
+from moldfiber.io.materials import orientation_sets
 from moldfiber.physics.closures import CLOSURES, fourth_order
 from moldfiber.physics.kinetics import MODEL_NAMES, rate
 from moldfiber.physics.models import MODELS
@@ -26,7 +27,7 @@ FLOWDEP = {"shear": SHEAR, "elongation": ELONG}
 
 def params_for(model, **override):
     if model == "flow_dependent":
-        return {"material": "pbt_gf30", **override}
+        return {**orientation_sets("pbt_gf30"), **override}
     return typical_params(MODELS[model], **override)
 
 
@@ -257,7 +258,7 @@ def test_flow_dependent_blends_linearly(rng, G, e):
 def test_material_preset_equals_its_parameters(rng):
     A = random_orientation(rng, 30)
     L = mixed_gradients(rng, 30)
-    a = rate(A, L, model="flow_dependent", material="pbt_gf30")
+    a = rate(A, L, model="flow_dependent", **orientation_sets("pbt_gf30"))
     b = rate(A, L, model="flow_dependent", xi=1.0, shear={"CI": 0.012, "kappa": 0.28, "D1": 1.0, "D2": 0.65,
                                                           "D3": 0.35}, elongation={"CI": 0.0019})
     assert np.array_equal(a, b)

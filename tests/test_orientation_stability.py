@@ -27,12 +27,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from moldfiber.solvers.ode import integrate
+from moldfiber.io.materials import orientation_sets
 
 MODELS = {
     "pard_rsc": {"CI": 0.012, "omega": 0.65, "kappa": 0.28},
     "rsc": {"CI": 0.01, "kappa": 0.1},
     "folgar_tucker": {"CI": 0.0019},
-    "flow_dependent": {"material": "pbt_gf30"},
+    "flow_dependent": orientation_sets("pbt_gf30"),
 }
 EIG_TOL = 1e-8
 N_POINTS = 8

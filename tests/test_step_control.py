@@ -12,6 +12,7 @@ import pytest
 
 from moldfiber.solvers.hele_shaw.packing import PackingSettings
 from moldfiber.physics.pvt import make_tait
+from moldfiber.io.materials import orientation_sets
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def _disk_transport():
     pts, tri, gate = annulus_sector_mesh(2e-3, 10e-3, n_r=8, n_theta=3, angle=np.pi / 8)
     zk = gap_layers(3) * 1e-3
     u, L = disk_kinematics(pts[:, :1], pts[:, 1:2], zk[None, :], Q=1e-5, b=1e-3)
-    tr = OrientationTransport(pts, tri, 3, params={"material": "pbt_gf30"})
+    tr = OrientationTransport(pts, tri, 3, params=orientation_sets("pbt_gf30"))
     return tr, u, L, gate
 
 

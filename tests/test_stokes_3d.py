@@ -9,6 +9,7 @@ from moldfiber.solvers.stokes.fill import StokesSettings, stokes_fill
 from moldfiber.solvers.transport.volume import VolumeOrientation
 from moldfiber.solvers.stokes.analytic import duct_pressure_drop
 from moldfiber.physics.rheology import make_viscosity
+from moldfiber.io.materials import orientation_sets
 
 L, W, H, MU, Q = 0.012, 0.003, 0.002, 500.0, 1.0e-7  # m, m, m, Pa s, m^3/s
 
@@ -19,7 +20,7 @@ def run():
     gate = m.facets[:, m.facets_satisfying(lambda x: x[0] < 1e-12)]
     cav = cavity_from_arrays(m.p, m.t, gate=gate, source="duct")
     steps = []
-    ori = VolumeOrientation(cav, model="flow_dependent", params={"material": "pbt_gf30"}, then=steps.append)
+    ori = VolumeOrientation(cav, model="flow_dependent", params=orientation_sets("pbt_gf30"), then=steps.append)
     res = stokes_fill(cav, make_viscosity({"law": "newtonian", "mu": MU}), flow_rate=Q,
                       settings=StokesSettings(steps=20, linear_solver="direct"), callback=ori)
     return cav, res, steps, ori

@@ -25,9 +25,10 @@ from moldfiber.solvers.transport.volume import SectionOrientation, VolumeOrienta
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
 from moldfiber.solvers.transport.run import OrientationRun
+from moldfiber.io.materials import orientation_sets
 
 MU, Q, B, SIZE, LENGTH, WIDTH = 500.0, 1.0e-4, 1.0e-3, 2.5e-4, 0.02, 0.002
-MODEL = dict(model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"})
+MODEL = dict(model="flow_dependent", closure="ibof", params=orientation_sets("pbt_gf30"))
 X0 = 0.012  # m, the comparison position
 
 

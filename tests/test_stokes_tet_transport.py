@@ -6,10 +6,11 @@ from skfem import MeshTet
 
 from moldfiber.solvers.ode import integrate
 from moldfiber.solvers.transport.tet import TetTransport
+from moldfiber.io.materials import orientation_sets
 
 
 @pytest.mark.parametrize("model, params", [("folgar_tucker", {"CI": 0.01}), ("flow_dependent",
-                                                                           {"material": "pbt_gf30"})])
+                                                                           orientation_sets("pbt_gf30"))])
 def test_plug_flow_steady_state_matches_streamline_ode(model, params):
     Lx, U, G = 0.01, 0.01, 3.0  # m, m/s, 1/s
     m = MeshTet.init_tensor(np.linspace(0, Lx, 41), np.linspace(0, 0.002, 3), np.linspace(0, 0.002, 3))

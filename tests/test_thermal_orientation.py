@@ -17,6 +17,7 @@ from moldfiber.io.materials import load_material
 from moldfiber.io.mesh import load_mesh
 from moldfiber.physics.rheology import make_viscosity
 from moldfiber.solvers.transport.run import OrientationRun
+from moldfiber.io.materials import orientation_sets
 
 PBT = load_material("pbt_gf30")
 K = 20
@@ -25,7 +26,7 @@ K = 20
 def _run(thermal):
     cav = load_mesh("meshes/strip.py", params=dict(size=2e-3, L=0.06, W=0.01))
     visc = make_viscosity(PBT["viscosity"], temperature=533.15)
-    run = OrientationRun(cav, K, model="flow_dependent", closure="ibof", params={"material": "pbt_gf30"},
+    run = OrientationRun(cav, K, model="flow_dependent", closure="ibof", params=orientation_sets("pbt_gf30"),
                          inlet=np.eye(3) / 3.0)
     frozen_at = {}
 

@@ -16,6 +16,7 @@ from moldfiber.solvers.transport.disk import (
     run_disk_transport,
 )
 from moldfiber.solvers.transport.supg import CSRPattern, P1Geometry, advect, advect_implicit, assemble_supg_cw
+from moldfiber.io.materials import orientation_sets
 
 
 def _sector(n_r=12, n_theta=3, layers=3):
@@ -82,8 +83,8 @@ def test_center_gated_disk_against_exact_reference():
     Measured (2026-12-14): RMSD 0.043 at 40 rings, 0.027 at 80 (backward Euler); issue 4 asks
     for < 0.01 at the default resolution, which this groundwork does not reach yet.
     """
-    coarse = run_disk_transport(n_r=20, n_layers=6)
-    fine = run_disk_transport(n_r=40, n_layers=6)
+    coarse = run_disk_transport(n_r=20, n_layers=6, params=orientation_sets("pbt_gf30"))
+    fine = run_disk_transport(n_r=40, n_layers=6, params=orientation_sets("pbt_gf30"))
     for res in (coarse, fine):
         A = res["A"]
         assert np.all(np.isfinite(A))
@@ -99,4 +100,4 @@ def test_unknown_scheme_is_rejected():
 
     pts, tri, _ = annulus_sector_mesh(2e-3, 5e-3, n_r=2, n_theta=2)
     with pytest.raises(ValueError, match="unknown advection scheme"):
-        OrientationTransport(pts, tri, 2, scheme="upwind", params={"material": "pbt_gf30"})
+        OrientationTransport(pts, tri, 2, scheme="upwind", params=orientation_sets("pbt_gf30"))

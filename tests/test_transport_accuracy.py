@@ -32,9 +32,10 @@ from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.physics.kinetics import rate
 from moldfiber.solvers.transport import OrientationTransport
 from moldfiber.solvers.transport.disk import disk_reference, eigenvalue_rmsd, gap_layers, run_disk_transport
+from moldfiber.io.materials import orientation_sets
 
 ROOT = Path(__file__).resolve().parents[1]
-PBT = {"material": "pbt_gf30"}
+PBT = orientation_sets("pbt_gf30")
 #: components of A in the .vtu files, in the order ParaView reads a symmetric tensor
 PARAVIEW_ORDER = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
 
@@ -53,7 +54,7 @@ def _order(e_coarse, e_fine):
 @pytest.fixture(scope="module")
 def disk_rings():
     """run_disk_transport at 20, 40 and 80 rings (the default), everything else at its default."""
-    return {n_r: run_disk_transport(n_r=n_r) for n_r in (20, 40, 80)}
+    return {n_r: run_disk_transport(n_r=n_r, params=PBT) for n_r in (20, 40, 80)}
 
 
 def test_disk_default_resolution(disk_rings):
@@ -90,7 +91,7 @@ def test_disk_time_step_refinement(disk_rings):
     Measured at 80 rings: RMSD 0.0046 (1 step per ring) and 0.0047 (2). Asserted: within 10%.
     """
     e1 = disk_rings[80]["rmsd"]
-    e2 = run_disk_transport(n_r=80, steps_per_ring=2)["rmsd"]
+    e2 = run_disk_transport(n_r=80, steps_per_ring=2, params=PBT)["rmsd"]
     print(f"disk time-step refinement, 80 rings: steps per ring 1: {e1:.4f}, 2: {e2:.4f}")
     assert abs(e2 - e1) < 0.1 * e1, (e1, e2)
 
@@ -104,7 +105,7 @@ def test_disk_split_coupling_is_worse(disk_rings):
     Asserted: split > 2x coupled, and the split error falls by 20% when the step is halved.
     """
     e_imp = disk_rings[40]["rmsd"]
-    e_split = {spr: run_disk_transport(n_r=40, coupling="split", steps_per_ring=spr)["rmsd"] for spr in (1, 2)}
+    e_split = {spr: run_disk_transport(n_r=40, coupling="split", steps_per_ring=spr, params=PBT)["rmsd"] for spr in (1, 2)}
     print(f"disk, 40 rings: coupled {e_imp:.4f}; split {e_split[1]:.4f} (1 step per ring), "
           f"{e_split[2]:.4f} (2 steps per ring)")
     assert e_split[1] > 2.0 * e_imp, (e_split, e_imp)
@@ -118,7 +119,7 @@ def test_disk_refinement_beyond_the_default_at_tight_tolerance():
     Measured: RMSD 0.0048 (80, tol 1e-5) / 0.0028 (160) / 0.0025 (320): the error keeps falling but
     flattens (order 0.16 from 160 to 320). Asserted: 160 below 0.0035, 320 not above 160.
     """
-    e = {n: run_disk_transport(n_r=n, tol=1e-6)["rmsd"] for n in (160, 320)}
+    e = {n: run_disk_transport(n_r=n, tol=1e-6, params=PBT)["rmsd"] for n in (160, 320)}
     print(f"disk at tol 1e-6: 160 rings {e[160]:.4f}, 320 rings {e[320]:.4f}, order {_order(e[160], e[320]):.2f}")
     assert e[160] < 0.0035
     assert e[320] <= e[160]
@@ -129,7 +130,7 @@ def test_disk_refinement_beyond_the_default_at_tight_tolerance():
                                         "the streamlines (at tol 1e-4: 0.0032 at 160 rings -> 0.0040 at 320)")
 def test_disk_refinement_beyond_the_default_at_default_tolerance():
     """160 -> 320 rings at the default solver tolerance: the error should not grow."""
-    e = {n: run_disk_transport(n_r=n)["rmsd"] for n in (160, 320)}
+    e = {n: run_disk_transport(n_r=n, params=PBT)["rmsd"] for n in (160, 320)}
     print(f"disk at the default tol: 160 rings {e[160]:.4f}, 320 rings {e[320]:.4f}")
     assert e[320] <= e[160]
 

@@ -36,9 +36,10 @@ from moldfiber.solvers.transport.disk import (
     run_disk_transport,
 )
 from moldfiber.solvers.transport.run import inlet_tensor
+from moldfiber.io.materials import orientation_sets
 
 R0, R_OUT, B, Q = 2e-3, 45e-3, 1e-3, 1e-5      # m, m, m, m^3/s (run_disk_transport's defaults)
-PBT = {"material": "pbt_gf30"}
+PBT = orientation_sets("pbt_gf30")
 
 
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
@@ -133,7 +134,7 @@ def _assert_counters(run, what):
 
 def test_disk_driver_reproduces_run_disk_transport():
     """The test's fill loop is run_disk_transport's: the same A at the probes to round-off (1e-12)."""
-    res = run_disk_transport(n_r=10, n_theta=4, n_layers=6)
+    res = run_disk_transport(n_r=10, n_theta=4, n_layers=6, params=PBT)
     run = _fill_disk(n_r=10, n_theta=4, n_layers=6)
     theta = np.arctan2(run.pts[:, 1], run.pts[:, 0])
     ray = np.flatnonzero(np.isclose(theta, np.pi / 16 * (4 // 2) / 4))

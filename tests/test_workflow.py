@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from moldfiber.cli import main
-from moldfiber.io.materials import read_toml
+from moldfiber.io.materials import orientation_sets, read_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
@@ -54,7 +54,7 @@ def test_workflow_runs_every_stage(tmp_path, capsys):
     assert set(mat["orientation"]) >= {"shear", "elongation"}
     assert mat["orientation"]["xi"] == pytest.approx(st["dem_shear"]["xi"])
     summary = json.loads((tmp_path / "out" / "case" / "summary.json").read_text())
-    assert summary["orientation"]["params"] == {"material": st["calibration"]["file"]}
+    assert summary["orientation"]["params"] == orientation_sets(st["calibration"]["file"])
     assert (tmp_path / "out" / "case" / "orientation_final.vtu").is_file()
     assert "DEM shear" in capsys.readouterr().out
 

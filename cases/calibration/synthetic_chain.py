@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from moldfiber.io.materials import orientation_sets
 from moldfiber.pipeline.calibrate import run_config
 from moldfiber.solvers.ode import integrate_history
 
@@ -54,7 +55,7 @@ def write_curves(out, noise=0.002, seed=0):
     rng = np.random.default_rng(seed)
     A0 = np.eye(3) / 3.0
     for name, L, t in (("shear", SHEAR, np.linspace(0.0, 40.0, 161)), ("elongation", ELONG, np.linspace(0.0, 4.0, 81))):
-        A = integrate_history(A0, np.array(L), t, model="flow_dependent", material="pbt_gf30", rtol=1e-10, atol=1e-12)
+        A = integrate_history(A0, np.array(L), t, model="flow_dependent", **orientation_sets("pbt_gf30"), rtol=1e-10, atol=1e-12)
         e = rng.normal(scale=noise, size=A.shape)
         e = 0.5 * (e + np.swapaxes(e, 1, 2))
         e -= np.eye(3) * (np.trace(e, axis1=1, axis2=2) / 3.0)[:, None, None]

@@ -7,18 +7,18 @@ between. Both branches are pARD-RSC; the elongation branch defaults to
 ``D = (1, 1, 1)``, ``kappa = 1`` (Folgar-Tucker, as in the seed paper).
 
 Branch parameters (dicts): ``CI`` (-), ``kappa`` (-, in (0, 1]) and either
-``omega`` (D = (1, omega, 1 - omega)) or ``D1``, ``D2``, ``D3``.
+``omega`` (D = (1, omega, 1 - omega)) or ``D1``, ``D2``, ``D3``. A material
+preset's sets come from :func:`moldfiber.io.materials.orientation_sets`.
 
 Reference: Sharma et al., J. Compos. Sci. 2020, 4, 96, doi:10.3390/jcs4030096.
 """
 
 import numpy as np
 
-from moldfiber.io.materials import load_material
 from moldfiber.physics.models import C_PRINCIPAL, DIFF_ARD, check_names, pack_branch, shape_factor
 
 NAME = "flow_dependent"
-PARAMS = ("xi", "aspect_ratio", "shear", "elongation", "material")
+PARAMS = ("xi", "aspect_ratio", "shear", "elongation")
 BRANCH_KEYS = ("CI", "kappa", "omega", "D1", "D2", "D3")
 _DEFAULTS = {"shear": {}, "elongation": {"kappa": 1.0, "D1": 1.0, "D2": 1.0, "D3": 1.0}}
 
@@ -43,34 +43,17 @@ def _branch_row(name, given, xi, where):
     return pack_branch(ckind=C_PRINCIPAL, dkind=DIFF_ARD, rsc=True, values=values, xi=xi, where=w)
 
 
-def branches_from_material(material) -> dict:
-    """``shear``/``elongation`` dicts and ``xi`` of a material preset name or TOML file."""
-    data = load_material(material)
-    where = f"material file {data['_file']}"
-    ori = data.get("orientation")
-    if not isinstance(ori, dict) or "shear" not in ori or "elongation" not in ori:
-        raise ValueError(f"{where}: needs [orientation.shear] and [orientation.elongation] tables")
-    out = {"shear": dict(ori["shear"]), "elongation": dict(ori["elongation"])}
-    if "xi" in ori:
-        out["xi"] = ori["xi"]
-    return out
-
-
 def pack_flow_dependent(params: dict) -> np.ndarray:
     """Packed (2, NPAR) parameter rows, shear branch first, from user parameters."""
     where = f"model {NAME!r}"
-    check_names(params, PARAMS, where)
-    params = dict(params)
     if "material" in params:
-        if "shear" in params or "elongation" in params:
-            raise ValueError(f"{where}: give either material or shear/elongation parameters, not both")
-        preset = branches_from_material(params.pop("material"))
-        if "xi" not in params and "aspect_ratio" not in params and "xi" in preset:
-            params["xi"] = preset["xi"]
-        params["shear"], params["elongation"] = preset["shear"], preset["elongation"]
+        raise ValueError(f"{where}: a material preset is read by the caller, not here: pass "
+                         "moldfiber.io.materials.orientation_sets(material) as the parameters")
+    check_names(params, PARAMS, where)
     missing = [k for k in ("shear", "elongation") if k not in params]
     if missing:
-        raise ValueError(f"{where}: missing {', '.join(missing)} parameters (or give material=...)")
+        raise ValueError(f"{where}: missing {', '.join(missing)} parameters "
+                         "(a material's: moldfiber.io.materials.orientation_sets)")
     xi = shape_factor(params, where)
     return np.stack([_branch_row("shear", params["shear"], xi, where),
                      _branch_row("elongation", params["elongation"], xi, where)])

@@ -84,7 +84,8 @@ def rate(A, L, *, model, closure="ibof", backend="numba", **params):
     **params
         Model parameters: ``xi`` (or ``aspect_ratio``), ``CI``, ``kappa``,
         ``omega``, ``D1``-``D3``, ``b1``-``b5``; for ``flow_dependent``
-        ``shear={...}``, ``elongation={...}`` or ``material="pbt_gf30"``.
+        ``shear={...}``, ``elongation={...}`` (a material preset's sets:
+        :func:`moldfiber.io.materials.orientation_sets`).
 
     Returns
     -------

@@ -180,7 +180,7 @@ def comparison_models(material) -> dict:
     dict of str -> dict
         Column label (:data:`TABLE8_COLUMNS`) -> ``{"dir", "model", "params"}``.
     """
-    from moldfiber.io.materials import load_material
+    from moldfiber.io.materials import load_material, orientation_sets
 
     data = load_material(material)
     where = f"material file {data['_file']}"
@@ -199,7 +199,7 @@ def comparison_models(material) -> dict:
     shear = pard_rsc_params(ori["shear"], xi=ori.get("xi"), where=f"{where}, [orientation.shear]")
     elong = pard_rsc_params(ori["elongation"], xi=ori.get("xi"), where=f"{where}, [orientation.elongation]")
     runs = {"RSC": ("rsc", params(comp["rsc"])), "MRD": ("mrd", params(comp["mrd"])), "Shear": shear,
-            "Elongation": elong, "Flow-Dependent": ("flow_dependent", {"material": str(material)})}
+            "Elongation": elong, "Flow-Dependent": ("flow_dependent", orientation_sets(material))}
     return {label: {"dir": TABLE8_COLUMNS[label], "model": m, "params": p} for label, (m, p) in runs.items()}
 
 
@@ -236,7 +236,7 @@ def model_comparison(case, reference, out_dir, *, runner=None, progress=False, d
     The models (columns): RSC and MRD with ``[orientation.comparison.rsc|mrd]``
     of the case's material, pARD-RSC with the shear parameters only, pARD-RSC
     with the elongation parameters only (:func:`pard_rsc_params`), and the
-    flow-dependent model (``material=`` the case's preset). Each run goes to
+    flow-dependent model (the case's preset's sets). Each run goes to
     ``out_dir/<dir>/`` (:data:`TABLE8_COLUMNS`); then ``table8.csv``,
     ``table8.md`` and ``model_comparison.json`` are written to ``out_dir``.
 

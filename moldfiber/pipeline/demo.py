@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.solvers.ode import integrate_history
+from moldfiber.io.materials import orientation_sets
 from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.solvers.ode import integrate_history
 
 
 def demo_flows() -> dict:
@@ -42,10 +43,8 @@ def run_demo(out_dir, *, strain=50.0, n_out=201, material="pbt_gf30") -> list[Pa
     -------
     list of Path: the PNG and CSV written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -54,8 +53,10 @@ def run_demo(out_dir, *, strain=50.0, n_out=201, material="pbt_gf30") -> list[Pa
     mz = manas_zloczower(L, clip=True)
     times = np.linspace(0.0, strain, n_out)  # gamma_dot = 1 1/s: time = strain
     A0 = np.broadcast_to(np.eye(3) / 3.0, L.shape)
-    A = integrate_history(A0, L, times, model="flow_dependent", material=material)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
+    A = integrate_history(A0, L, times, model="flow_dependent", **orientation_sets(material))
+    fig = Figure(figsize=(13, 4))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3, sharey=True)
     rows = []
     for k, (name, ax) in enumerate(zip(flows, axes)):
         for i, style in zip(range(3), ("-", "--", ":")):
@@ -71,7 +72,6 @@ def run_demo(out_dir, *, strain=50.0, n_out=201, material="pbt_gf30") -> list[Pa
     fig.tight_layout()
     png = out / "demo_flow_dependent.png"
     fig.savefig(png, dpi=120)
-    plt.close(fig)
     csv = out / "demo_flow_dependent.csv"
     header = "flow," + ",".join(f"{k}={n}" for k, n in enumerate(flows)) + "\nflow,strain,A11,A22,A33,A12"
     np.savetxt(csv, np.concatenate(rows), delimiter=",", header=header, comments="# ", fmt="%.8g")

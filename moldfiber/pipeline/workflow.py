@@ -17,7 +17,7 @@
 and runs (1) the virtual shear and elongation tests, (2) the fit of the
 flow-dependent model's shear set (to the shear test) and elongation set (to
 the elongation test), written as a material-layout parameter file, (3) the
-case with ``[orientation] params = { material = <that file> }``. It writes
+case with the flow-dependent sets of that file as its ``[orientation] params``. It writes
 ``DIR/dem_shear``, ``DIR/dem_elongation``, ``DIR/calibration``, ``DIR/case``
 and ``DIR/workflow.json``: each stage's result and time.
 """
@@ -86,6 +86,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
     from moldfiber.post.calibration_plots import _jsonable
     from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
+    from moldfiber.io.materials import orientation_sets
     from moldfiber.pipeline.case import load_case, run_case
 
     wall0 = time.perf_counter()
@@ -118,7 +119,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     if "size" in cfg["case"]:
         mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg["case"]["size"])})
     case = dataclasses.replace(case, mesh=mesh, orientation=dataclasses.replace(
-        case.orientation, model="flow_dependent", params={"material": params_file}))
+        case.orientation, model="flow_dependent", params=orientation_sets(params_file)))
     t0 = time.perf_counter()
     s = run_case(case, out / "case", progress=progress)
     summary["stages"]["case"] = {"case": str(case.path), "out": str(out / "case"), "n_nodes": s["n_nodes"],
