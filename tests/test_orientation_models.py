@@ -27,7 +27,8 @@ FLOWDEP = {"shear": SHEAR, "elongation": ELONG}
 
 def params_for(model, **override):
     if model == "flow_dependent":
-        return {**orientation_sets("pbt_gf30"), **override}
+        sets = orientation_sets("pbt_gf30")
+        return {"shear": sets["shear"], "elongation": sets["elongation"], **override}  # xi: the default 1
     return typical_params(MODELS[model], **override)
 
 
