@@ -13,7 +13,7 @@ from conftest import TYPICAL
 
 from moldfiber.solvers.calibrate import Objective, fit_model, make_curve, read_curve_csv
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
-from moldfiber.post.calibration_plots import write_outputs
+from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.kernel import dopri_dense
 from moldfiber.pipeline.case import OrientationConfig
 from moldfiber.io.materials import load_material, orientation_sets, read_toml
@@ -117,7 +117,8 @@ def test_flow_dependent_chain_recovers_both_sets(tmp_path):
              "elongation": {"CI": 0.0019, "kappa": 1.0, "D1": 1.0, "D2": 1.0, "D3": 1.0}}
     shear = synthetic("flow_dependent", known, t_end=40.0, n=41, name="shear")
     elong = synthetic("flow_dependent", known, L=ELONG, t_end=4.0, n=41, name="elongation")
-    out = fit_flow_dependent([shear], [elong], xi=1.0, out_dir=tmp_path, popsize=6, uncertainty=None)
+    out = fit_flow_dependent([shear], [elong], xi=1.0, popsize=6, uncertainty=None)
+    out["files"] = write_flow_dependent_outputs(tmp_path, out, [shear], [elong])
     got = out["params"]
     for k in ("CI", "kappa", "omega"):
         assert abs(got["shear"][k] - known["shear"][k]) < 1e-3 * known["shear"][k], (k, got["shear"])

@@ -26,7 +26,7 @@ import numpy as np
 from moldfiber.io.materials import read_toml
 from moldfiber.solvers.calibrate.curves import load_meyer2020, read_curve_csv
 from moldfiber.solvers.calibrate.fit import fit_model
-from moldfiber.post.calibration_plots import write_outputs
+from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
 __all__ = ["DataConfig", "FitConfig", "load_curves", "run_config"]
@@ -132,10 +132,11 @@ def run_config(path, out_dir, runner=None) -> dict:
             branches[b] = {"model": f.model, "fit": f.bounds, "fixed": f.fixed, "components": f.components,
                            "weights": f.weights}
         out = fit_flow_dependent(curves["shear"], curves["elongation"], shear=branches["shear"],
-                                 elongation=branches["elongation"], xi=float(fd.get("xi", 1.0)), out_dir=out_dir,
-                                 stem=path.stem, runner=runner, **{k: v for k, v in opts.items() if k in _OPTIONS[1:]},
+                                 elongation=branches["elongation"], xi=float(fd.get("xi", 1.0)),
+                                 runner=runner, **{k: v for k, v in opts.items() if k in _OPTIONS[1:]},
                                  closure=opts["closure"])
-        return {"files": out["files"], "params": out["params"], "wall_time_s": out["wall_time_s"]}
+        files = write_flow_dependent_outputs(out_dir, out, curves["shear"], curves["elongation"], stem=path.stem)
+        return {"files": files, "params": out["params"], "wall_time_s": out["wall_time_s"]}
     unknown = sorted(set(cfg) - {"data", "fit"})
     if unknown or "fit" not in cfg or "data" not in cfg:
         raise ValueError(f"calibration file {path}: needs exactly the tables [data] and [fit] "

@@ -84,7 +84,8 @@ def _dem_stage(case_path, out, kind):
 
 def run_workflow(path, out_dir, *, progress=False) -> dict:
     """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
-    from moldfiber.post.calibration_plots import _jsonable
+    from moldfiber.io.jsonable import to_jsonable
+    from moldfiber.post.calibration_plots import write_flow_dependent_outputs
     from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
     from moldfiber.io.materials import orientation_sets
     from moldfiber.pipeline.case import load_case, run_case
@@ -106,8 +107,9 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     t0 = time.perf_counter()
     res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.get("shear")),
                              elongation=_bounds(fit.get("elongation")), xi=xi_s, closure=fit.get("closure", "ibof"),
-                             out_dir=out / "calibration", **kw)
-    params_file = res["files"]["toml"]
+                             **kw)
+    files = write_flow_dependent_outputs(out / "calibration", res, [curves["shear"]], [curves["elongation"]])
+    params_file = files["toml"]
     summary["stages"]["calibration"] = {
         "params": res["params"], "file": params_file, "wall_time_s": time.perf_counter() - t0,
         "rms": {"shear": res["shear"].rms, "elongation": res["elongation"].rms},
@@ -126,7 +128,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
                                  "fill_time_s": s["fill_time_s"], "profiles": s["orientation"]["profiles"],
                                  "wall_time_s": time.perf_counter() - t0}
     summary["wall_time_s"] = time.perf_counter() - wall0
-    (out / "workflow.json").write_text(json.dumps(_jsonable(summary), indent=1))
+    (out / "workflow.json").write_text(json.dumps(to_jsonable(summary), indent=1))
     return summary
 
 

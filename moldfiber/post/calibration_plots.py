@@ -15,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from moldfiber.io.jsonable import to_jsonable
 from moldfiber.solvers.calibrate.objective import Objective
 
-__all__ = ["write_model_toml", "write_flow_dependent_toml", "write_report", "plot_fit", "write_outputs"]
+__all__ = ["write_model_toml", "write_flow_dependent_toml", "write_report", "plot_fit", "write_outputs",
+           "write_flow_dependent_outputs"]
 
 logger = logging.getLogger(__name__)
 
@@ -79,35 +81,23 @@ def write_flow_dependent_toml(path, shear, elongation, *, xi, closure="ibof", so
     return path
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
 def write_report(path, result, **extra) -> Path:
     """The JSON report: parameters, uncertainty, objective, evaluations, wall time (and ``extra``)."""
     path = Path(path)
-    path.write_text(json.dumps(_jsonable({**result.to_dict(), **extra}), indent=1))
+    path.write_text(json.dumps(to_jsonable({**result.to_dict(), **extra}), indent=1))
     return path
 
 
 def plot_fit(path, result, curves, components=("A11", "A22", "A33", "A12")) -> Path:
     """PNG of the data (thin lines) against the fitted model (thick) for each component."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     obj = Objective(curves, result.model, tuple(result.params), result.fixed, result.closure)
     pred = obj.predict(np.array(list(result.params.values())))
-    fig, axes = plt.subplots(1, len(components), figsize=(3.2 * len(components), 3.0), squeeze=False)
+    fig = Figure(figsize=(3.2 * len(components), 3.0))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(components), squeeze=False)
     for ax, c in zip(axes[0], components):
         i, j = int(c[-2]) - 1, int(c[-1]) - 1
         for k, (cv, A) in enumerate(zip(curves, pred)):
@@ -120,7 +110,6 @@ def plot_fit(path, result, curves, components=("A11", "A22", "A33", "A12")) -> P
     fig.suptitle(f"{result.model} ({result.closure}): {txt}; rms {result.rms:.3g}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 
@@ -133,3 +122,40 @@ def write_outputs(out_dir, result, curves, stem="fit", **extra) -> dict:
              "png": plot_fit(out / f"{stem}.png", result, curves)}
     logger.info("fit outputs in %s", out)
     return {k: str(v) for k, v in paths.items()}
+
+
+def write_flow_dependent_outputs(out_dir, fit, shear_curves, elongation_curves, *, stem="flow_dependent") -> dict:
+    """The files of a flow-dependent fit into ``out_dir`` (created); returns their paths (str).
+
+    Parameters
+    ----------
+    out_dir : path
+    fit : dict
+        The result of :func:`~moldfiber.solvers.calibrate.flow_dependent.fit_flow_dependent`.
+    shear_curves, elongation_curves : lists of Curve
+        The curves of the two fits, plotted against the fitted model.
+    stem : str
+        Writes ``<stem>.toml`` (material layout: ``params = {material = ...}`` in
+        a case), ``<stem>.json`` and per branch ``<stem>_shear.png/json``,
+        ``<stem>_elongation.png/json``.
+    """
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    rs, re, params = fit["shear"], fit["elongation"], fit["params"]
+    closure = rs.closure
+    files = {"toml": write_flow_dependent_toml(
+        d / f"{stem}.toml", params["shear"], params["elongation"], xi=params["xi"], closure=closure,
+        source="moldfiber.solvers.calibrate.fit_flow_dependent: shear fit to "
+        f"{', '.join(rs.curves)}; elongation fit to {', '.join(re.curves)}")}
+    for name, res, curves in (("shear", rs, shear_curves), ("elongation", re, elongation_curves)):
+        files[f"{name}_json"] = write_report(d / f"{stem}_{name}.json", res)
+        files[f"{name}_png"] = plot_fit(d / f"{stem}_{name}.png", res, curves)
+    summary = {"params": params, "closure": closure, "wall_time_s": fit["wall_time_s"],
+               "shear": {"model": rs.model, "params": rs.params, "rms": rs.rms, "n_evals": rs.n_evals,
+                         "wall_time_s": rs.wall_time_s},
+               "elongation": {"model": re.model, "params": re.params, "rms": re.rms, "n_evals": re.n_evals,
+                              "wall_time_s": re.wall_time_s}}
+    files["json"] = d / f"{stem}.json"
+    files["json"].write_text(json.dumps(to_jsonable(summary), indent=1))
+    logger.info("flow-dependent fit outputs in %s", d)
+    return {k: str(v) for k, v in files.items()}

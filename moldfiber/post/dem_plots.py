@@ -43,12 +43,12 @@ def read_orientation_csv(path):
 
 def plot_orientation(path, result, title=""):
     """PNG: A11, A22, A33 over strain (whole RVE), and the final A_ii over the layers (seed Fig. 5)."""
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    fig = Figure(figsize=(10, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(1, 2)
     for c, (i, j) in zip(COMPONENTS[:3], _IDX[:3]):
         ax[0].plot(result.strain, result.A[:, i, j], label=c)
     ax[0].set_xlabel("strain (-)")
@@ -67,7 +67,6 @@ def plot_orientation(path, result, title=""):
     ax[1].set_title(f"{nl} layers through the thickness")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return Path(path)
 
 

@@ -1,11 +1,12 @@
-"""Calibration: fit orientation-model parameters to A(t) curves (issue 6, seed Figure 12).
+"""Calibration: fit orientation-model parameters to A(t) curves (seed Figure 12).
 
 Public API: :func:`fit_model` (any registry model, differential evolution +
 polish + profile uncertainty), :func:`fit_flow_dependent` (shear and
-elongation sets -> flow-dependent parameter file), :class:`Curve`,
+elongation sets of the flow-dependent model), :class:`Curve`,
 :func:`make_curve`, :func:`read_curve_csv`, :func:`load_meyer2020` (public DFS
-shear data), :func:`write_outputs` (TOML, JSON, PNG), :class:`Objective`,
-:func:`run_config` (a calibration TOML file -> fit -> outputs).
+shear data), :class:`Objective`. The files of a fit are written by
+:mod:`moldfiber.post.calibration_plots`; a calibration TOML file is run by
+:func:`moldfiber.pipeline.calibrate.run_config`.
 """
 
 from moldfiber.solvers.calibrate.curves import (

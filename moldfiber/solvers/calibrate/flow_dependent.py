@@ -11,12 +11,9 @@ seed paper (section 3.3, Table 7).
 Reference: Sharma et al., J. Compos. Sci. 4 (2020) 96, doi:10.3390/jcs4030096.
 """
 
-import json
 import time
-from pathlib import Path
 
 from moldfiber.solvers.calibrate.fit import fit_model
-from moldfiber.post.calibration_plots import _jsonable, plot_fit, write_flow_dependent_toml, write_report
 
 __all__ = ["fit_flow_dependent", "SHEAR_DEFAULT", "ELONGATION_DEFAULT", "BRANCH_MODELS"]
 
@@ -49,8 +46,8 @@ def _branch_fit(curves, spec, xi, closure, kwargs):
 
 
 def fit_flow_dependent(shear_curves, elongation_curves, *, shear=None, elongation=None, xi=1.0, closure="ibof",
-                       out_dir=None, stem="flow_dependent", **fit_kwargs) -> dict:
-    """Fit the shear and elongation sets of the flow-dependent model and write its parameter file.
+                       **fit_kwargs) -> dict:
+    """Fit the shear and elongation sets of the flow-dependent model.
 
     Parameters
     ----------
@@ -64,40 +61,19 @@ def fit_flow_dependent(shear_curves, elongation_curves, *, shear=None, elongatio
         Shape factor shared by both branches.
     closure : str
         Closure of both fits.
-    out_dir : path or None
-        Writes ``<stem>.toml`` (material layout: ``params = {material = ...}`` in a case),
-        ``<stem>.json`` and per branch ``<stem>_shear.png/json``, ``<stem>_elongation.png/json``.
     **fit_kwargs
         Passed to :func:`~moldfiber.solvers.calibrate.fit.fit_model` (seed, popsize, runner, ...).
 
     Returns
     -------
     dict with ``shear`` and ``elongation`` (:class:`FitResult`), ``params`` (the two branch
-    dicts and ``xi``, as ``integrate(model="flow_dependent", ...)`` takes them), ``wall_time_s``
-    and, with ``out_dir``, ``files``.
+    dicts and ``xi``, as ``integrate(model="flow_dependent", ...)`` takes them) and ``wall_time_s``;
+    :func:`moldfiber.post.calibration_plots.write_flow_dependent_outputs` writes its files.
     """
     t0 = time.perf_counter()
     shear = _branch_spec(shear_curves, shear, SHEAR_DEFAULT, "shear")
     elongation = _branch_spec(elongation_curves, elongation, ELONGATION_DEFAULT, "elongation")
     rs, shear_set = _branch_fit(shear_curves, shear, xi, closure, fit_kwargs)
     re, elong_set = _branch_fit(elongation_curves, elongation, xi, closure, fit_kwargs)
-    out = {"shear": rs, "elongation": re, "params": {"xi": xi, "shear": shear_set, "elongation": elong_set},
-           "wall_time_s": time.perf_counter() - t0}
-    if out_dir is not None:
-        d = Path(out_dir)
-        d.mkdir(parents=True, exist_ok=True)
-        files = {"toml": write_flow_dependent_toml(d / f"{stem}.toml", shear_set, elong_set, xi=xi, closure=closure,
-                                                   source="moldfiber.solvers.calibrate.fit_flow_dependent: shear fit to "
-                                                   f"{', '.join(rs.curves)}; elongation fit to {', '.join(re.curves)}")}
-        for name, res, curves in (("shear", rs, shear_curves), ("elongation", re, elongation_curves)):
-            files[f"{name}_json"] = write_report(d / f"{stem}_{name}.json", res)
-            files[f"{name}_png"] = plot_fit(d / f"{stem}_{name}.png", res, curves)
-        summary = {"params": out["params"], "closure": closure, "wall_time_s": out["wall_time_s"],
-                   "shear": {"model": rs.model, "params": rs.params, "rms": rs.rms, "n_evals": rs.n_evals,
-                             "wall_time_s": rs.wall_time_s},
-                   "elongation": {"model": re.model, "params": re.params, "rms": re.rms, "n_evals": re.n_evals,
-                                  "wall_time_s": re.wall_time_s}}
-        files["json"] = d / f"{stem}.json"
-        files["json"].write_text(json.dumps(_jsonable(summary), indent=1))
-        out["files"] = {k: str(v) for k, v in files.items()}
-    return out
+    return {"shear": rs, "elongation": re, "params": {"xi": xi, "shear": shear_set, "elongation": elong_set},
+            "wall_time_s": time.perf_counter() - t0}
