@@ -1,8 +1,8 @@
 """Benchmark: calibration wall time and evaluations, serial and on two Dask workers.
 
 Run: ``python benchmarks/calibration.py [--repeats 1] [--out benchmarks/results/calibration.json]``
-(about 1-2 minutes; needs ``../shared/reference/dfs_shear_meyer2020`` or
-``$MOLDFIBER_DFS_DATA``; numba compilation is cached after the first run).
+(about 1-2 minutes; needs ``--dfs-data``, default ``$MOLDFIBER_DFS_DATA`` or
+``../shared/reference/dfs_shear_meyer2020`` beside the repository; numba compilation is cached after the first run).
 
 Prints
 1. a two-parameter RSC + IBOF fit (CI, kappa; differential evolution +
@@ -35,6 +35,8 @@ from moldfiber.solvers.calibrate.curves import SHEAR_YX
 from moldfiber.solvers.ode import integrate
 from moldfiber.pipeline.sweep import Runner
 
+DFS_DATA = Path(os.environ.get("MOLDFIBER_DFS_DATA")
+                or Path(__file__).resolve().parents[2] / "shared" / "reference" / "dfs_shear_meyer2020")
 FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}
 FIXED = {"xi": MEYER2020_XI}
 
@@ -90,8 +92,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--out", default="benchmarks/results/calibration.json")
+    ap.add_argument("--dfs-data", type=Path, default=DFS_DATA,
+                    help="the dfs_shear_meyer2020 folder (default: $MOLDFIBER_DFS_DATA or ../shared/reference)")
     args = ap.parse_args()
-    one, five = load_meyer2020(10)[:1], load_meyer2020(10)
+    five = load_meyer2020(10, args.dfs_data)
+    one = five[:1]
     fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None)  # compile outside the timings
     rows = [row("1 curve, serial", best_fit(one, args.repeats)),
             row("5 curves, serial", best_fit(five, args.repeats)),

@@ -7,6 +7,9 @@ unit vectors, and traceless (incompressible) velocity gradients of a chosen
 Frobenius norm.
 """
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -20,6 +23,20 @@ TYPICAL = {
     "D1": 1.0, "D2": 0.8, "D3": 0.15,
     "b1": 1.924e-4, "b2": 5.839e-3, "b3": 4.0e-2, "b4": 1.168e-5, "b5": 0.0,
 }
+
+
+#: The public DFS shear data (Meyer et al. 2020): ``$MOLDFIBER_DFS_DATA`` or the
+#: ``shared/reference`` folder beside the repository.
+DFS_DATA = Path(os.environ.get("MOLDFIBER_DFS_DATA")
+                or Path(__file__).resolve().parents[2] / "shared" / "reference" / "dfs_shear_meyer2020")
+
+
+@pytest.fixture
+def dfs_data():
+    """The DFS shear data folder; the test is skipped when it is absent."""
+    if not (DFS_DATA / "volfrac10").is_dir():
+        pytest.skip(f"DFS data not found at {DFS_DATA} (set $MOLDFIBER_DFS_DATA)")
+    return DFS_DATA
 
 
 @pytest.fixture

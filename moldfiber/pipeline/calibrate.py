@@ -2,8 +2,9 @@
 
 One registry model (``cases/calibration/dfs_rsc_10.toml``)::
 
-    [data]                       # dfs_meyer2020 = 1 | 10 | 30, or files + L (+ A0)
+    [data]                       # dfs_meyer2020 = 1 | 10 | 30 (+ dfs_dir), or files + L (+ A0)
     dfs_meyer2020 = 10
+    dfs_dir = "../../../shared/reference/dfs_shear_meyer2020"
     [fit]
     model = "rsc"
     closure = "ibof"
@@ -18,6 +19,7 @@ unknown key is an error naming the key and the file.
 """
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,16 +31,21 @@ from moldfiber.solvers.calibrate.fit import fit_model
 from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
-__all__ = ["DataConfig", "FitConfig", "load_curves", "run_config"]
+__all__ = ["DataConfig", "FitConfig", "load_curves", "run_config", "DFS_ENV"]
+
+#: Environment variable naming the DFS data folder when a calibration file gives no ``dfs_dir``.
+DFS_ENV = "MOLDFIBER_DFS_DATA"
 
 
 @dataclass(frozen=True, kw_only=True)
 class DataConfig:
-    """Curves: ``dfs_meyer2020`` (1, 10 or 30: the public DFS shear data, all seeds) or ``files``
+    """Curves: ``dfs_meyer2020`` (1, 10 or 30: the public DFS shear data, all seeds, from the folder
+    ``dfs_dir``, relative to the calibration file; default ``$MOLDFIBER_DFS_DATA``) or ``files``
     (CSV, relative to the calibration file) run at the velocity gradient ``L`` (3x3, 1/s) from
     ``A0`` (3x3; default each file's first row, at t = 0)."""
 
     dfs_meyer2020: int | None = None
+    dfs_dir: str | None = None
     files: list = field(default_factory=list)
     L: list | None = None
     A0: list | None = None
@@ -93,7 +100,11 @@ def load_curves(data: DataConfig, base: Path, where="data"):
     if (data.dfs_meyer2020 is None) == (not data.files):
         raise ValueError(f"[{where}]: give either dfs_meyer2020 = 1 | 10 | 30 or files = [...] (with L)")
     if data.dfs_meyer2020 is not None:
-        return load_meyer2020(data.dfs_meyer2020)
+        root = data.dfs_dir if data.dfs_dir is not None else os.environ.get(DFS_ENV)
+        if root is None:
+            raise ValueError(f"[{where}]: dfs_meyer2020 needs the data folder: dfs_dir = \"...\" "
+                             f"(the dfs_shear_meyer2020 folder, relative to the file) or ${DFS_ENV}")
+        return load_meyer2020(data.dfs_meyer2020, base / root)
     if data.L is None:
         raise ValueError(f"[{where}]: files need the velocity gradient L = [[...], [...], [...]] (1/s)")
     A0 = None if data.A0 is None else np.asarray(data.A0, dtype=float)

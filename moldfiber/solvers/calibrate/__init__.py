@@ -13,7 +13,6 @@ from moldfiber.solvers.calibrate.curves import (
     MEYER2020_XI,
     SHEAR_YX,
     Curve,
-    dfs_data_dir,
     load_meyer2020,
     make_curve,
     read_curve_csv,
@@ -25,6 +24,6 @@ from moldfiber.solvers.calibrate.objective import DEFAULT_COMPONENTS, Objective
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
 __all__ = ["fit_model", "fit_flow_dependent", "FitResult", "Objective", "Curve", "make_curve",
-           "read_curve_csv", "load_meyer2020", "dfs_data_dir", "zhang_aspect_ratio", "shape_factor_of", "MEYER2020_XI", "SHEAR_YX",
+           "read_curve_csv", "load_meyer2020", "zhang_aspect_ratio", "shape_factor_of", "MEYER2020_XI", "SHEAR_YX",
            "DEFAULT_COMPONENTS",
            ]

@@ -10,7 +10,6 @@ header line): time in s, then either the 9 components
 ``A11 A12 A13 A21 A22 A23 A31 A32 A33`` or the 6 ``A11 A22 A33 A12 A13 A23``.
 """
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import numpy as np
 from moldfiber.physics.kinetics import check_velocity_gradient
 from moldfiber.physics.tensors import check_orientation_tensor
 
-__all__ = ["Curve", "make_curve", "read_curve_csv", "dfs_data_dir", "load_meyer2020", "zhang_aspect_ratio",
+__all__ = ["Curve", "make_curve", "read_curve_csv", "load_meyer2020", "zhang_aspect_ratio",
            "shape_factor_of", "SHEAR_YX", "MEYER2020_XI", "DFS_ENV"]
 
 _SIX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -126,16 +125,11 @@ SHEAR_YX = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 MEYER2020_XI = shape_factor_of(zhang_aspect_ratio(4.431135))
 
 
-def dfs_data_dir() -> Path:
-    """The DFS data folder: ``$MOLDFIBER_DFS_DATA`` or ``<repo>/../shared/reference/dfs_shear_meyer2020``."""
-    env = os.environ.get(DFS_ENV)
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[3].parent / "shared" / "reference" / "dfs_shear_meyer2020"
-
-
-def load_meyer2020(volfrac, root=None) -> list:
+def load_meyer2020(volfrac, root) -> list:
     """The seed curves of one volume fraction (1, 10 or 30 %) of the public DFS shear data.
+
+    ``root`` is the data folder (``dfs_shear_meyer2020``, holding ``volfrac1``,
+    ``volfrac10``, ``volfrac30``); the caller knows where it lies.
 
     Meyer et al., J. Compos. Sci. 4 (2020) 77, doi:10.3390/jcs4020077 (data from
     the fiberoripy repository, MIT). Time in s with G = 1/s, flow ``SHEAR_YX``.
@@ -143,11 +137,10 @@ def load_meyer2020(volfrac, root=None) -> list:
     fiberoripy ``rsc_ode`` of 2020); moldfiber's ``sqrt(2 D:D)`` is sqrt(2) larger
     in shear, so their CI is CI / sqrt(2) here.
     """
-    root = Path(root) if root is not None else dfs_data_dir()
-    folder = root / f"volfrac{int(volfrac)}"
+    folder = Path(root) / f"volfrac{int(volfrac)}"
     if not folder.is_dir():
-        raise ValueError(f"DFS data folder {folder} does not exist (set ${DFS_ENV} to the "
-                         "dfs_shear_meyer2020 folder); valid volume fractions: 1, 10, 30")
+        raise ValueError(f"DFS data folder {folder} does not exist (root: the dfs_shear_meyer2020 folder); "
+                         "valid volume fractions: 1, 10, 30")
     files = sorted(folder.glob("*/A.csv"), key=lambda p: int(p.parent.name) if p.parent.name.isdigit() else 0)
     if not files:
         raise ValueError(f"DFS data folder {folder} holds no */A.csv")
