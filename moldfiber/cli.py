@@ -94,7 +94,8 @@ def _compare(args) -> int:
     import json
     from pathlib import Path
 
-    from moldfiber.pipeline.compare import compare_results, model_comparison, points_in_range
+    from moldfiber.pipeline.compare import model_comparison
+    from moldfiber.post.rmsd import compare_results, points_in_range
     from moldfiber.io.reference import read_orientation_profile, read_reference
 
     if args.models:

@@ -13,14 +13,8 @@ import pytest
 
 from conftest import random_orientation, random_rotation, random_velocity_gradient
 from moldfiber import cli
-from moldfiber.pipeline.compare import (
-    TABLE8_COLUMNS,
-    compare_results,
-    comparison_models,
-    eigenvalue_rmsd,
-    model_comparison,
-    pard_rsc_params,
-)
+from moldfiber.pipeline.compare import TABLE8_COLUMNS, comparison_models, model_comparison, pard_rsc_params
+from moldfiber.post.rmsd import compare_results, eigenvalue_rmsd
 from moldfiber.io.reference import (
     TRACE_TOL,
     read_orientation_profile,

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from moldfiber.io.materials import orientation_sets
 from moldfiber.pipeline.case import load_case
 from moldfiber.pipeline.compare import TABLE8_COLUMNS, model_comparison
 
@@ -21,7 +22,10 @@ CASES = Path(__file__).resolve().parents[1] / "cases"
 def test_model_comparison_runs_the_five_models_of_table8(tmp_path):
     case = load_case(CASES / "plate.toml")
     case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={"size": 4e-3}),
-                               output=dataclasses.replace(case.output, frames=0, orientation_frames=0))
+                               output=dataclasses.replace(case.output, frames=0, orientation_frames=0),
+                               # the preset's flow-dependent sets, as the case loader resolves them
+                               orientation=dataclasses.replace(case.orientation,
+                                                               params=orientation_sets(case.material.preset)))
     first = tmp_path / "first"
     from moldfiber.pipeline.case import run_case
 
