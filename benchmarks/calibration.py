@@ -30,7 +30,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from moldfiber.solvers.calibrate import MEYER2020_XI, Objective, fit_model, load_meyer2020
+from moldfiber.solvers.calibrate import MEYER2020_XI, FitSettings, Objective, fit_model, load_meyer2020
 from moldfiber.solvers.calibrate.curves import SHEAR_YX
 from moldfiber.solvers.ode import integrate
 from moldfiber.pipeline.sweep import Runner
@@ -41,10 +41,10 @@ FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}
 FIXED = {"xi": MEYER2020_XI}
 
 
-def best_fit(curves, repeats, **kw):
+def best_fit(curves, repeats, runner=None, **settings):
     best = None
     for _ in range(repeats):
-        r = fit_model(curves, "rsc", FIT, fixed=FIXED, seed=0, **kw)
+        r = fit_model(curves, "rsc", FIT, fixed=FIXED, settings=FitSettings(seed=0, **settings), runner=runner)
         if best is None or r.wall_time_s < best.wall_time_s:
             best = r
     return best
@@ -97,22 +97,24 @@ def main():
     args = ap.parse_args()
     five = load_meyer2020(10, args.dfs_data)
     one = five[:1]
-    fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None)  # compile outside the timings
+    quick = FitSettings(maxiter=2, uncertainty=None)
+    fit_model(one, "rsc", FIT, fixed=FIXED, settings=quick)  # compile outside the timings
     rows = [row("1 curve, serial", best_fit(one, args.repeats)),
             row("5 curves, serial", best_fit(five, args.repeats)),
             row("5 curves, serial, no profile", best_fit(five, args.repeats, uncertainty=None))]
     t0 = time.perf_counter()
     with Runner("local", n_workers=2, threads_per_worker=1) as runner:
         startup = time.perf_counter() - t0
-        fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None, runner=runner)  # warm workers
+        fit_model(one, "rsc", FIT, fixed=FIXED, settings=quick, runner=runner)  # warm workers
         rows.append(row("1 curve, 2 Dask workers", best_fit(one, args.repeats, runner=runner)))
         rows.append(row("5 curves, 2 Dask workers", best_fit(five, args.repeats, runner=runner)))
         t0 = time.perf_counter()
-        seeds_dist = runner.map(fit_model, [dict(curves=[c], model="rsc", fit=FIT, fixed=FIXED, uncertainty=None)
+        alone = FitSettings(uncertainty=None)
+        seeds_dist = runner.map(fit_model, [dict(curves=[c], model="rsc", fit=FIT, fixed=FIXED, settings=alone)
                                             for c in five])
         t_seeds_dist = time.perf_counter() - t0
     t0 = time.perf_counter()
-    seeds = [fit_model([c], "rsc", FIT, fixed=FIXED, uncertainty=None) for c in five]
+    seeds = [fit_model([c], "rsc", FIT, fixed=FIXED, settings=FitSettings(uncertainty=None)) for c in five]
     t_seeds = time.perf_counter() - t0
     assert all(a.params == b.params for a, b in zip(seeds, seeds_dist))
     ev = per_evaluation(five, max(args.repeats, 3))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import TYPICAL
 
-from moldfiber.solvers.calibrate import Objective, fit_model, make_curve, read_curve_csv
+from moldfiber.solvers.calibrate import FitSettings, Objective, fit_model, make_curve, read_curve_csv
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.kernel import dopri_dense
@@ -69,7 +69,7 @@ def test_curves_with_one_flow_share_one_integration(rng):
 def test_rsc_recovered_within_stated_uncertainty(rng):
     true = {"CI": 0.006, "kappa": 0.5}
     curves = [synthetic("rsc", true, noise=0.005, rng=rng, name=f"seed{k}") for k in range(3)]
-    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, seed=1)
+    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, settings=FitSettings(seed=1))
     for p, v in true.items():
         u = r.uncertainty[p]
         assert not (u["lower_at_bound"] or u["upper_at_bound"]), f"{p}: profile reaches a bound: {u}"
@@ -91,14 +91,15 @@ def test_every_registry_model_refits_one_parameter(model):
     if name == "b1":
         params.update({k: TYPICAL[k] for k in spec.optional})
     c = synthetic(model, {**params, name: true}, t_end=10.0, n=21)
-    r = fit_model([c], model, {name: (lo, min(hi, 1.0) if name == "xi" else hi)}, fixed=params, popsize=8,
-                  uncertainty=None)
+    r = fit_model([c], model, {name: (lo, min(hi, 1.0) if name == "xi" else hi)}, fixed=params,
+                  settings=FitSettings(popsize=8, uncertainty=None))
     assert abs(r.params[name] - true) < 1e-3 * abs(true), f"{model}: {name} = {r.params[name]}, true {true}"
 
 
 def test_outputs_are_read_by_cases(tmp_path, rng):
     c = synthetic("rsc", {"CI": 0.01, "kappa": 0.4, "xi": 0.9}, noise=0.003, rng=rng)
-    r = fit_model([c], "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, fixed={"xi": 0.9}, popsize=8)
+    r = fit_model([c], "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, fixed={"xi": 0.9},
+                  settings=FitSettings(popsize=8))
     files = write_outputs(tmp_path / "out", r, [c])
     table = read_toml(files["toml"], "fit file")["orientation"]
     cfg = OrientationConfig(**table)
@@ -117,7 +118,7 @@ def test_flow_dependent_chain_recovers_both_sets(tmp_path):
              "elongation": {"CI": 0.0019, "kappa": 1.0, "D1": 1.0, "D2": 1.0, "D3": 1.0}}
     shear = synthetic("flow_dependent", known, t_end=40.0, n=41, name="shear")
     elong = synthetic("flow_dependent", known, L=ELONG, t_end=4.0, n=41, name="elongation")
-    out = fit_flow_dependent([shear], [elong], xi=1.0, popsize=6, uncertainty=None)
+    out = fit_flow_dependent([shear], [elong], xi=1.0, settings=FitSettings(popsize=6, uncertainty=None))
     out["files"] = write_flow_dependent_outputs(tmp_path, out, [shear], [elong])
     got = out["params"]
     for k in ("CI", "kappa", "omega"):
@@ -225,7 +226,7 @@ def test_calibrate_command(tmp_path, rng, capsys):
 def test_undetermined_parameter_is_flagged(rng):
     """CI far below what noisy data can resolve: its profile interval reaches the lower bound."""
     c = synthetic("folgar_tucker", {"CI": 1e-6}, t_end=10.0, n=41, noise=0.01, rng=rng)
-    r = fit_model([c], "folgar_tucker", {"CI": (1e-7, 0.1)}, popsize=10)
+    r = fit_model([c], "folgar_tucker", {"CI": (1e-7, 0.1)}, settings=FitSettings(popsize=10))
     u = r.uncertainty["CI"]
     assert u["lower_at_bound"] and u["lower"] == pytest.approx(1e-7) and not u["upper_at_bound"]
     assert u["upper"] < 1e-3

@@ -26,6 +26,7 @@ from moldfiber.pipeline.calibrate import DataConfig, load_curves
 
 from moldfiber.solvers.calibrate import (
     MEYER2020_XI,
+    FitSettings,
     fit_model,
     load_meyer2020,
     zhang_aspect_ratio,
@@ -49,7 +50,8 @@ def test_missing_data_folder_is_a_clear_error(tmp_path):
 def test_rsc_ibof_fit_matches_published(volfrac, dfs_data):
     curves = load_meyer2020(volfrac, dfs_data)
     assert len(curves) == 5 and np.allclose(curves[0].A0, np.diag([1.0, 0.0, 0.0]), atol=1e-12)
-    r = fit_model(curves, "rsc", FIT, fixed={"xi": MEYER2020_XI}, closure="ibof", seed=0, uncertainty=None)
+    r = fit_model(curves, "rsc", FIT, fixed={"xi": MEYER2020_XI}, closure="ibof",
+                  settings=FitSettings(seed=0, uncertainty=None))
     pub = PUBLISHED[volfrac]
     assert abs(r.params["kappa"] - pub["kappa"]) < 0.03, f"kappa {r.params['kappa']:.4f}, published {pub['kappa']}"
     ratio = r.params["CI"] / pub["CI"]
@@ -64,7 +66,8 @@ def test_rsc_ibof_fit_matches_published(volfrac, dfs_data):
 def test_seed_spread_covers_kappa(volfrac, dfs_data):
     """Each seed fitted alone: the published kappa lies within 2 standard deviations of the seeds;
     the profile interval of the joint fit is finite (the data determine both parameters)."""
-    r = fit_model(load_meyer2020(volfrac, dfs_data), "rsc", FIT, fixed={"xi": MEYER2020_XI}, per_curve=True)
+    r = fit_model(load_meyer2020(volfrac, dfs_data), "rsc", FIT, fixed={"xi": MEYER2020_XI},
+                  settings=FitSettings(per_curve=True))
     u, pub = r.uncertainty, PUBLISHED[volfrac]
     for p in FIT:
         assert u[p]["lower"] < r.params[p] < u[p]["upper"] and not u[p]["lower_at_bound"] and not u[p]["upper_at_bound"]

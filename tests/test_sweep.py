@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from moldfiber.solvers.calibrate import fit_model, make_curve
+from moldfiber.solvers.calibrate import FitSettings, fit_model, make_curve
 from moldfiber.solvers.ode import integrate, integrate_history
 from moldfiber.pipeline.sweep import Runner, run
 
@@ -24,8 +24,8 @@ def test_local_two_worker_cluster_matches_serial():
     t = np.linspace(0, 20, 41)
     A = integrate_history(np.eye(3) / 3, SHEAR, t, model="rsc", CI=0.01, kappa=0.4, rtol=1e-10, atol=1e-12)
     curve = make_curve(t, A, SHEAR)
-    kw = dict(model="rsc", fit={"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, popsize=6, maxiter=15,
-              polish=False, uncertainty=None)
+    kw = dict(model="rsc", fit={"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)},
+              settings=FitSettings(popsize=6, maxiter=15, polish=False, uncertainty=None))
     fit_serial = fit_model([curve], **kw)
     with Runner("local", n_workers=2, threads_per_worker=1) as r:
         assert r.n_workers == 2

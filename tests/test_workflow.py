@@ -76,11 +76,12 @@ def test_dem_elongation_folgar_tucker_fit(tmp_path):
     reaches so far), where fibers rarely interact: CI must come out positive but below the seed's
     range 0.001-0.003, and the fit must follow the DEM curve. Measured: CI 2.9e-4, rms 0.0019 (about 60 s).
     """
-    from moldfiber.solvers.calibrate import fit_model
+    from moldfiber.solvers.calibrate import FitSettings, fit_model
     from moldfiber.pipeline.workflow import _dem_stage
 
     curve, info = _dem_stage(ROOT / "cases" / "dem" / "elongation_small.toml", tmp_path, "elongation")
-    r = fit_model([curve], "folgar_tucker", {"CI": (1e-6, 0.1)}, fixed={"xi": info["xi"]}, popsize=8)
+    r = fit_model([curve], "folgar_tucker", {"CI": (1e-6, 0.1)}, fixed={"xi": info["xi"]},
+                  settings=FitSettings(popsize=8))
     ci = r.params["CI"]
     print(f"DEM elongation at vf {info['volume_fraction']:.3f}: Folgar-Tucker CI = {ci:.3g} (rms {r.rms:.4f})")
     assert 1e-6 < ci < 1e-3 and r.rms < 0.02

@@ -27,7 +27,7 @@ import numpy as np
 
 from moldfiber.io.materials import read_toml
 from moldfiber.solvers.calibrate.curves import load_meyer2020, read_curve_csv
-from moldfiber.solvers.calibrate.fit import fit_model
+from moldfiber.solvers.calibrate.fit import FitSettings, fit_model
 from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
@@ -144,7 +144,7 @@ def run_config(path, out_dir, runner=None) -> dict:
                            "weights": f.weights}
         out = fit_flow_dependent(curves["shear"], curves["elongation"], shear=branches["shear"],
                                  elongation=branches["elongation"], xi=float(fd.get("xi", 1.0)),
-                                 runner=runner, **{k: v for k, v in opts.items() if k in _OPTIONS[1:]},
+                                 runner=runner, settings=FitSettings(**{k: opts[k] for k in _OPTIONS[1:]}),
                                  closure=opts["closure"])
         files = write_flow_dependent_outputs(out_dir, out, curves["shear"], curves["elongation"], stem=path.stem)
         return {"files": files, "params": out["params"], "wall_time_s": out["wall_time_s"]}
@@ -157,7 +157,9 @@ def run_config(path, out_dir, runner=None) -> dict:
     fit = _make(FitConfig, cfg["fit"], "fit", path)
     curves = load_curves(data, base)
     try:
-        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, **fit.kwargs())
+        kw = fit.kwargs()
+        settings = FitSettings(**{k: kw.pop(k) for k in _OPTIONS[1:]})
+        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, settings=settings, **kw)
     except ValueError as exc:
         raise ValueError(f"calibration file {path}: {exc}") from None
     files = write_outputs(out_dir, res, curves, stem=path.stem, source=str(path))

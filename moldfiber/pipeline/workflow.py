@@ -86,6 +86,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
     from moldfiber.io.jsonable import to_jsonable
     from moldfiber.post.calibration_plots import write_flow_dependent_outputs
+    from moldfiber.solvers.calibrate.fit import FitSettings
     from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
     from moldfiber.io.materials import orientation_sets
     from moldfiber.pipeline.case import load_case, run_case
@@ -103,11 +104,11 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
         raise ValueError(f"workflow file {path}: the shear and elongation DEM cases have fibers of other shape "
                          f"factors ({xi_s:.6f}, {xi_e:.6f}); the flow-dependent model has one xi")
     fit = cfg.get("fit", {})
-    kw = {k: fit[k] for k in ("popsize", "seed") if k in fit}
+    settings = FitSettings(**{k: fit[k] for k in ("popsize", "seed") if k in fit})
     t0 = time.perf_counter()
     res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.get("shear")),
                              elongation=_bounds(fit.get("elongation")), xi=xi_s, closure=fit.get("closure", "ibof"),
-                             **kw)
+                             settings=settings)
     files = write_flow_dependent_outputs(out / "calibration", res, [curves["shear"]], [curves["elongation"]])
     params_file = files["toml"]
     summary["stages"]["calibration"] = {

@@ -27,7 +27,7 @@ doi:10.1023/A:1008202821328.
 """
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -37,9 +37,41 @@ from moldfiber.solvers.calibrate.local import Space, polish as _polish
 from moldfiber.solvers.calibrate.objective import Objective
 from moldfiber.solvers.calibrate.profile import n_eff as _n_eff, profile as _profile
 
-__all__ = ["fit_model", "FitResult"]
+__all__ = ["fit_model", "FitResult", "FitSettings"]
 
 _LOG_DEFAULT = ("CI", "b1")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitSettings:
+    """Optimizer, uncertainty and integration settings of :func:`fit_model`."""
+
+    #: Seed of differential evolution (int).
+    seed: int = 0
+    #: Differential-evolution population per fitted parameter (-; population ``popsize * n_params``).
+    popsize: int = 15
+    #: Largest number of differential-evolution generations (-).
+    maxiter: int = 300
+    #: Relative convergence tolerance of differential evolution (-).
+    tol: float = 1e-3
+    #: Polish the best member with L-BFGS-B (bool).
+    polish: bool = True
+    #: ``"profile"``: profile intervals (see the module docstring); None: no uncertainty.
+    uncertainty: str | None = "profile"
+    #: Evenly spaced profile points over the bounds (-; more are placed near the optimum).
+    n_profile: int = 7
+    #: Also fit each curve alone (no profile) and report the spread of the estimates (bool).
+    per_curve: bool = False
+    #: Relative integration tolerance of the model's A(t) (-).
+    rtol: float = 1e-7
+    #: Absolute integration tolerance of the model's A(t) (-, A is dimensionless).
+    atol: float = 1e-9
+
+    def __post_init__(self):
+        if self.uncertainty not in ("profile", None):
+            raise ValueError(f"uncertainty must be 'profile' or None, got {self.uncertainty!r}")
+        if int(self.n_profile) < 2:
+            raise ValueError(f"n_profile must be >= 2 profile points, got {self.n_profile}")
 
 
 @dataclass(kw_only=True)
@@ -125,8 +157,7 @@ def _check(model, fit, fixed, scale):
 
 
 def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None, weights=None, scale=None,
-              seed=0, popsize=15, maxiter=300, tol=1e-3, polish=True, uncertainty="profile", n_profile=7,
-              per_curve=False, runner=None, rtol=1e-7, atol=1e-9) -> FitResult:
+              settings: FitSettings = FitSettings(), runner=None) -> FitResult:
     """Fit parameters of a registry model to A(t) curves.
 
     Parameters
@@ -145,57 +176,43 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
         Components used (default the six independent ones, A11 ... A23) and their weights.
     scale : dict
         Parameter -> ``"log"`` or ``"linear"`` optimizer coordinate (default log for CI, b1).
-    seed : int
-        Seed of differential evolution.
-    popsize, maxiter, tol
-        Differential evolution settings (population ``popsize * n_params``).
-    polish : bool
-        L-BFGS-B from the best member.
-    uncertainty : {"profile", None}
-        Profile intervals (see the module docstring).
-    n_profile : int
-        Evenly spaced profile points over the bounds (more are placed near the optimum).
-    per_curve : bool
-        Also fit each curve alone (no profile) and report the spread of the estimates.
+    settings : FitSettings
+        Optimizer (seed, population, generations, polish), uncertainty (profile,
+        per-curve fits) and integration tolerances.
     runner : :class:`moldfiber.pipeline.sweep.Runner` or None
         With workers, differential evolution splits each population over them and the
         per-curve fits run on them; default: everything in this process.
-    rtol, atol : float
-        Integration tolerances.
 
     Returns
     -------
     FitResult
     """
     t0 = time.perf_counter()
-    if uncertainty not in ("profile", None):
-        raise ValueError(f"uncertainty must be 'profile' or None, got {uncertainty!r}")
-    if int(n_profile) < 2:
-        raise ValueError(f"n_profile must be >= 2 profile points, got {n_profile}")
+    s = settings
     fixed = dict(fixed or {})
     name, bounds, log = _check(model, fit, fixed, scale)
     names = tuple(fit)
-    obj = Objective(curves, name, names, fixed, closure, components, weights, rtol, atol)
+    obj = Objective(curves, name, names, fixed, closure, components, weights, s.rtol, s.atol)
     space = Space(names, bounds, log)
     evaluate = _distributed(obj, runner) if runner is not None and runner.client is not None else obj
-    de = differential_evolution(lambda U: evaluate(space.to_x(U.T)), list(zip(space.lo, space.hi)), rng=seed,
-                                popsize=popsize, maxiter=maxiter, tol=tol, polish=False, vectorized=True,
+    de = differential_evolution(lambda U: evaluate(space.to_x(U.T)), list(zip(space.lo, space.hi)), rng=s.seed,
+                                popsize=s.popsize, maxiter=s.maxiter, tol=s.tol, polish=False, vectorized=True,
                                 updating="deferred", init="latinhypercube")
     u, J = de.x, float(de.fun)
     n_de = obj.n_evals
-    if polish:
+    if s.polish:
         up, Jp = _polish(obj, space, u, np.ones(u.size, dtype=bool))
         if Jp <= J:
             u, J = up, Jp
     unc, profiles = {}, {}
-    if uncertainty == "profile":
+    if s.uncertainty == "profile":
         res, _ = obj.residuals(space.to_x(u[None]))
         series = [r[0, :, c] for r in res for c in range(r.shape[2]) if obj.w[c] > 0]
         n = sum(s.size for s in series)
         n_eff, rho = _n_eff(series, n, len(names))
         dJ = J * n / ((n - len(names)) * n_eff) if n > len(names) else J
         for i, p in enumerate(names):
-            (ulo, uhi, at_lo, at_hi), profiles[p] = _profile(obj, space, u, J, i, dJ, n_profile)
+            (ulo, uhi, at_lo, at_hi), profiles[p] = _profile(obj, space, u, J, i, dJ, s.n_profile)
             lo_x, hi_x = space.to_x_list(i, [ulo, uhi])
             unc[p] = {"lower": float(lo_x), "upper": float(hi_x), "sigma": 0.5 * float(hi_x - lo_x),
                       "lower_at_bound": bool(at_lo), "upper_at_bound": bool(at_hi), "method": "profile"}
@@ -204,10 +221,9 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
     x = space.to_x(u)
     params = {p: float(v) for p, v in zip(names, x)}
     per = []
-    if per_curve and len(curves) > 1:
+    if s.per_curve and len(curves) > 1:
         kw = dict(model=name, fit=fit, fixed=fixed, closure=closure, components=components, weights=weights,
-                  scale=scale, seed=seed, popsize=popsize, maxiter=maxiter, tol=tol, polish=polish,
-                  uncertainty=None, rtol=rtol, atol=atol)
+                  scale=scale, settings=replace(s, uncertainty=None, per_curve=False))
         tasks = [dict(kw, curves=[c]) for c in curves]
         fits = runner.map(fit_model, tasks) if runner is not None else [fit_model(**t) for t in tasks]
         per = [{"curve": c.name, "params": r.params, "objective": r.objective} for c, r in zip(curves, fits)]
@@ -219,9 +235,9 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
                      scale={p: "log" if log[p] else "linear" for p in names}, objective=J, rms=float(np.sqrt(J)),
                      uncertainty=unc, n_evals=obj.n_evals, n_batches=obj.n_calls,
                      wall_time_s=time.perf_counter() - t0, kernel_time_s=obj.kernel_time,
-                     optimizer={"method": "differential_evolution+L-BFGS-B" if polish else "differential_evolution",
+                     optimizer={"method": "differential_evolution+L-BFGS-B" if s.polish else "differential_evolution",
                                 "de_evals": n_de, "de_generations": int(de.nit), "de_message": str(de.message),
-                                "seed": seed, "popsize": popsize, "tol": tol},
+                                "seed": s.seed, "popsize": s.popsize, "tol": s.tol},
                      curves=[c.name for c in curves], components=list(obj.components), weights=obj.w.tolist(),
                      per_curve=per, profiles=profiles)
 

@@ -13,7 +13,7 @@ Reference: Sharma et al., J. Compos. Sci. 4 (2020) 96, doi:10.3390/jcs4030096.
 
 import time
 
-from moldfiber.solvers.calibrate.fit import fit_model
+from moldfiber.solvers.calibrate.fit import FitSettings, fit_model
 
 __all__ = ["fit_flow_dependent", "SHEAR_DEFAULT", "ELONGATION_DEFAULT", "BRANCH_MODELS"]
 
@@ -38,15 +38,16 @@ def _branch_spec(curves, spec, default, what):
     return spec
 
 
-def _branch_fit(curves, spec, xi, closure, kwargs):
+def _branch_fit(curves, spec, xi, closure, settings, runner):
     fixed = {**spec.get("fixed", {}), "xi": xi}
     res = fit_model(curves, spec["model"], spec["fit"], fixed=fixed, closure=closure,
-                    components=spec.get("components"), weights=spec.get("weights"), **kwargs)
+                    components=spec.get("components"), weights=spec.get("weights"), settings=settings,
+                    runner=runner)
     return res, {k: v for k, v in {**res.fixed, **res.params}.items() if k != "xi"}
 
 
 def fit_flow_dependent(shear_curves, elongation_curves, *, shear=None, elongation=None, xi=1.0, closure="ibof",
-                       **fit_kwargs) -> dict:
+                       settings: FitSettings = FitSettings(), runner=None) -> dict:
     """Fit the shear and elongation sets of the flow-dependent model.
 
     Parameters
@@ -61,8 +62,10 @@ def fit_flow_dependent(shear_curves, elongation_curves, *, shear=None, elongatio
         Shape factor shared by both branches.
     closure : str
         Closure of both fits.
-    **fit_kwargs
-        Passed to :func:`~moldfiber.solvers.calibrate.fit.fit_model` (seed, popsize, runner, ...).
+    settings : FitSettings
+        Optimizer settings of both fits (:func:`~moldfiber.solvers.calibrate.fit.fit_model`).
+    runner : :class:`moldfiber.pipeline.sweep.Runner` or None
+        Workers for both fits.
 
     Returns
     -------
@@ -73,7 +76,7 @@ def fit_flow_dependent(shear_curves, elongation_curves, *, shear=None, elongatio
     t0 = time.perf_counter()
     shear = _branch_spec(shear_curves, shear, SHEAR_DEFAULT, "shear")
     elongation = _branch_spec(elongation_curves, elongation, ELONGATION_DEFAULT, "elongation")
-    rs, shear_set = _branch_fit(shear_curves, shear, xi, closure, fit_kwargs)
-    re, elong_set = _branch_fit(elongation_curves, elongation, xi, closure, fit_kwargs)
+    rs, shear_set = _branch_fit(shear_curves, shear, xi, closure, settings, runner)
+    re, elong_set = _branch_fit(elongation_curves, elongation, xi, closure, settings, runner)
     return {"shear": rs, "elongation": re, "params": {"xi": xi, "shear": shear_set, "elongation": elong_set},
             "wall_time_s": time.perf_counter() - t0}
