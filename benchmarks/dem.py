@@ -27,6 +27,7 @@ from moldfiber.solvers.dem import (
     FiberSpec,
     InteractionParams,
     PlanarElongation,
+    RVESettings,
     StepControl,
     generate_rve,
     simulate,
@@ -44,7 +45,7 @@ def rve(vf, size, seed=1):
     more = dict(attempts=1, max_recoveries=60, max_iter=200_000) if vf > 0.27 else {}
     try:
         r = generate_rve(fiber=FIBER, size=size, volume_fraction=vf, A=A_TARGET, periodic=(True, False, False),
-                         seed=seed, method="grow", **more)
+                         seed=seed, settings=RVESettings(method="grow", **more))
     except RuntimeError as err:
         return None, str(err)
     return r, time.perf_counter() - t0

@@ -32,7 +32,7 @@ import numpy as np
 
 from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
 from moldfiber.solvers.dem.jeffery import elongation_orbit
-from moldfiber.solvers.dem.rve import generate_rve, sample_orientations
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings, sample_orientations
 
 ROOT = Path(__file__).resolve().parents[1]
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
@@ -55,8 +55,8 @@ def share_normal(p, cut=0.15):
 
 def slice_rve(seed):
     size = np.array([6e-4, 9e-4, 5e-4])
-    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=A0, periodic=(True, False, False),
-                       seed=seed, method="layers", n_layers=5)
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=A0, periodic=(True, False, False), seed=seed,
+                       settings=RVESettings(method="layers", n_layers=5))
     return rve, size
 
 

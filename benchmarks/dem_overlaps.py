@@ -23,7 +23,7 @@ import numpy as np
 from moldfiber.solvers.dem import FiberSpec, InteractionParams, PlanarElongation, simulate
 from moldfiber.solvers.dem.geometry import closest_params_numpy
 from moldfiber.solvers.dem.neighbours import find_pairs
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
@@ -43,8 +43,9 @@ def main(argv=None):
     size = np.array([6e-4, args.height, 5e-4])
     n_layers = max(int(round(args.height / 1.8e-4)), 1)  # about 180 um per layer, as in Table 6
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),
-                       periodic=(True, False, False), seed=args.seed, method=args.method, min_gap=args.min_gap * FIBER.diameter,
-                       n_layers=n_layers if args.method == "layers" else None)
+                       periodic=(True, False, False), seed=args.seed,
+                       settings=RVESettings(method=args.method, min_gap=args.min_gap * FIBER.diameter,
+                                            n_layers=n_layers if args.method == "layers" else None))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
     d, hl = FIBER.diameter, FIBER.length / 2
     worst = [np.inf, np.inf]

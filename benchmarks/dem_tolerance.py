@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
+from moldfiber.solvers.dem import FiberSpec, PlanarElongation, RVESettings, StepControl, generate_rve, simulate
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
@@ -31,8 +31,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     d = FIBER.diameter
     rve = generate_rve(fiber=FIBER, size=(6e-4, args.height, 5e-4), volume_fraction=0.182,
-                       A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="grow",
-                       min_gap=0.1 * d)
+                       A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1,
+                       settings=RVESettings(method="grow", min_gap=0.1 * d))
     flow = PlanarElongation(rate=0.05, size=(6e-4, args.height + 4e-4, 5e-4))
     print(f"{len(rve.x)} fibers, strain {args.strain}, load {os.getloadavg()}")
     settings = [("reference", dict(cg_tol=1e-7, max_strain=0.0025, gap_fraction=0.2)),

@@ -20,7 +20,7 @@ import numpy as np
 from moldfiber.solvers.dem import FiberSpec
 from moldfiber.solvers.dem.chunks import chunk_pairs
 from moldfiber.solvers.dem.geometry import smallest_axis_distance
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 A = np.diag([0.45, 0.1, 0.45])
@@ -45,8 +45,9 @@ def main(argv=None):
         t0 = time.perf_counter()
         try:
             rve = generate_rve(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=args.fraction, A=A,
-                               periodic=(True, False, False), seed=seed, method="grow", xi=args.xi,
-                               attempts=args.attempts, max_recoveries=args.max_recoveries, max_iter=args.max_iter)
+                               periodic=(True, False, False), seed=seed,
+                               settings=RVESettings(method="grow", xi=args.xi, attempts=args.attempts,
+                                                    max_recoveries=args.max_recoveries, max_iter=args.max_iter))
         except RuntimeError as err:
             print(f"{args.fraction:.0%} seed {seed}: {time.perf_counter() - t0:.1f} s "
                   f"(load {os.getloadavg()[0]:.1f}): {err}", flush=True)

@@ -12,7 +12,7 @@ import pytest
 
 from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
 from moldfiber.solvers.dem.geometry import smallest_axis_distance
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
@@ -29,8 +29,8 @@ def slice_run():
     to Hencky strain 1 between approaching walls, as in benchmarks/dem_table6.py."""
     size = np.array([6e-4, 9e-4, 5e-4])
     A = np.diag([0.45, 0.1, 0.45])
-    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=A, periodic=(True, False, False),
-                       seed=1, method="layers", n_layers=5)
+    rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=A, periodic=(True, False, False), seed=1,
+                       settings=RVESettings(method="layers", n_layers=5))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=20.0, n_out=6, snapshot_every=1)
     return res, flow
@@ -55,7 +55,8 @@ def random_run():
     um, as the seed Table 6 RVE) stretched to Hencky strain 0.3 between approaching walls."""
     size = np.array([6e-4, 6e-4, 5e-4])
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),
-                       periodic=(True, False, False), seed=1, method="grow", min_gap=0.1 * FIBER.diameter)
+                       periodic=(True, False, False), seed=1,
+                       settings=RVESettings(method="grow", min_gap=0.1 * FIBER.diameter))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=6.0, n_out=4, snapshot_every=1)
     return res, flow

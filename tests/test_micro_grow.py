@@ -9,7 +9,7 @@ from moldfiber.solvers.dem.correlated import correlated_orientations
 from moldfiber.solvers.dem.grow import turn_jammed
 from moldfiber.solvers.dem.grow_energy import grow_objective
 from moldfiber.solvers.dem.neighbours import find_pairs
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
 from gradient_check import assert_gradient
 from test_micro_rve import _check_packing
@@ -90,7 +90,7 @@ def test_grown_rve_18_percent_planar_between_walls_is_random_and_reproducible():
     inside the walls, A within 2e-3, the same packing from the same seed; and random: few
     neighbour pairs are parallel (the layered RVE's are, within its layers)."""
     kw = dict(fiber=FIBER, size=(6e-4, 3e-4, 5e-4), volume_fraction=0.18, A=A_PLANAR, periodic=(True, False, False),
-              method="grow")
+              settings=RVESettings(method="grow"))
     rve = generate_rve(seed=2, **kw)
     assert len(rve.x) > 800
     assert rve.volume_fraction == pytest.approx(0.18, rel=2.0 / len(rve.x))
@@ -99,7 +99,8 @@ def test_grown_rve_18_percent_planar_between_walls_is_random_and_reproducible():
     again = generate_rve(seed=2, **kw)
     assert np.array_equal(rve.x, again.x) and np.array_equal(rve.p, again.p)
     layered = generate_rve(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=0.08, A=A_PLANAR,
-                           periodic=(True, False, False), seed=4, method="layers")
+                           periodic=(True, False, False), seed=4,
+                           settings=RVESettings(method="layers"))
     share, share_layers = _parallel_neighbour_share(rve, FIBER), _parallel_neighbour_share(layered, FIBER)
     assert share < 0.3 and share_layers > 0.6, (share, share_layers)
 
@@ -109,7 +110,8 @@ def test_grow_names_the_jam():
     with pytest.raises(RuntimeError, match=r"jammed at a separation of 0\.\d+ d \(target 1\.0200 d\).*"
                                            r"in 1 attempt\(s\).*raise attempts"):
         generate_rve(fiber=FIBER, size=(6e-4, 3e-4, 5e-4), volume_fraction=0.3, A=A_PLANAR,
-                     periodic=(True, False, False), seed=1, method="grow", max_iter=3000, attempts=1)
+                     periodic=(True, False, False), seed=1,
+                     settings=RVESettings(method="grow", max_iter=3000, attempts=1))
 
 
 def _neighbour_cos2(rve, fiber, cut=1.5):
@@ -118,7 +120,8 @@ def _neighbour_cos2(rve, fiber, cut=1.5):
     return np.mean(np.einsum("ij,ij->i", rve.p[i], rve.p[j]) ** 2)
 
 
-BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, False, False), method="grow")
+BIG = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), A=A_PLANAR, periodic=(True, False, False))
+GROW = RVESettings(method="grow")
 
 
 @pytest.mark.slow
@@ -129,7 +132,7 @@ def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
     no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
     inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
     neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
-    rve = generate_rve(volume_fraction=0.25, seed=seed, **BIG)
+    rve = generate_rve(volume_fraction=0.25, seed=seed, settings=GROW, **BIG)
     assert len(rve.x) == 2292
     assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)
@@ -140,9 +143,9 @@ def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
 @pytest.mark.slow
 def test_grown_rve_25_percent_is_reproducible_through_a_jam_recovery():
     """Seed 1 jams once at 25 % and recovers (fibers turned): the same packing from the same seed."""
-    rve = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    rve = generate_rve(volume_fraction=0.25, seed=1, settings=GROW, **BIG)
     assert rve.stats["recoveries"] >= 1 and rve.stats["turned"] > 0  # the recovery path is exercised
-    again = generate_rve(volume_fraction=0.25, seed=1, **BIG)
+    again = generate_rve(volume_fraction=0.25, seed=1, settings=GROW, **BIG)
     assert np.array_equal(rve.x, again.x) and np.array_equal(rve.p, again.p)
 
 
@@ -151,7 +154,8 @@ def test_grown_rve_reaches_30_percent_planar_between_walls():
     """30 % (seed Table 5's top fraction) at l/d = 25, 2750 fibers in 600 x 600 x 500 um, seed 1
     (about 330 s at load 3.3: the growth jams first at 0.50 d; 11 recoveries carry it through):
     the checks of the 25 % test; random: few parallel neighbour pairs, neighbour cos^2 < 0.9."""
-    rve = generate_rve(volume_fraction=0.30, seed=1, attempts=1, max_recoveries=60, max_iter=200_000, **BIG)
+    rve = generate_rve(volume_fraction=0.30, seed=1, 
+                       settings=RVESettings(method="grow", attempts=1, max_recoveries=60, max_iter=200_000), **BIG)
     assert len(rve.x) == 2750
     assert rve.volume_fraction == pytest.approx(0.30, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A_PLANAR, 0.01 * FIBER.diameter - 1e-12)

@@ -5,7 +5,7 @@ import pytest
 
 from moldfiber.solvers.dem import FiberSpec, InteractionParams, SimpleShear, StepControl, simulate
 from moldfiber.solvers.dem.geometry import closest_params_numpy, smallest_axis_distance
-from moldfiber.solvers.dem.rve import generate_rve, sample_orientations
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings, sample_orientations
 
 from gradient_check import assert_gradient
 
@@ -123,7 +123,7 @@ def test_layered_rve_reaches_25_percent_planar_between_walls():
     A = np.diag([0.45, 0.1, 0.45])
     size = (6e-4, 1e-3, 5e-4)
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.25, A=A, periodic=(True, False, False), seed=2,
-                       method="layers")
+                       settings=RVESettings(method="layers"))
     assert len(rve.x) > 3000 and rve.stats["layers"] >= 4
     assert rve.volume_fraction == pytest.approx(0.25, rel=2.0 / len(rve.x))
     _check_packing(rve, FIBER, A, 0.01 * FIBER.diameter - 1e-12)
@@ -135,12 +135,13 @@ def test_layered_rve_reaches_25_percent_planar_between_walls():
 def test_layered_rve_is_reproducible_and_names_a_layer_that_cannot_hold_its_fibers():
     A = np.diag([0.45, 0.1, 0.45])
     kw = dict(fiber=FIBER, size=(6e-4, 6e-4, 5e-4), volume_fraction=0.08, A=A, periodic=(True, False, False),
-              method="layers")
+              settings=RVESettings(method="layers"))
     a, b, c = (generate_rve(seed=s, **kw) for s in (4, 4, 5))
     assert np.array_equal(a.x, b.x) and np.array_equal(a.p, b.p)
     assert not np.array_equal(a.x, c.x)
     with pytest.raises(RuntimeError, match="layer .* cannot hold"):
         generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.3, A=A, periodic=(True, False, False),
-                     method="layers")
+                     settings=RVESettings(method="layers"))
     with pytest.raises(ValueError, match="method"):
-        generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.1, A=A, method="anneal")
+        generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.1, A=A,
+                     settings=RVESettings(method="anneal"))

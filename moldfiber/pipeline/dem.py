@@ -33,7 +33,7 @@ from moldfiber.post.dem_plots import (
     write_pvd,
 )
 from moldfiber.solvers.dem.params import FiberSpec, InteractionParams
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import RVESettings, generate_rve
 from moldfiber.solvers.dem.simulate import StepControl, simulate
 
 log = logging.getLogger(__name__)
@@ -96,16 +96,16 @@ def run_virtual_test(case, out_dir):
     fiber, rv, fl, o = c["fiber"], c["rve"], c["flow"], c["output"]
     size = np.asarray(rv["size"], float)
     t0 = time.perf_counter()
-    gen = dict(method=rv.get("method", "sam"), n_layers=rv.get("n_layers"))
-    gen.update({k: rv[k] for k in _GROW_KEYS if k in rv})
+    settings = RVESettings(method=rv.get("method", "sam"), n_layers=rv.get("n_layers"), min_gap=rv.get("min_gap"),
+                           **{k: rv[k] for k in _GROW_KEYS if k in rv})
     if fl["kind"] == "shear":
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv["volume_fraction"], A=np.asarray(rv["A"]),
-                           periodic=(True, True, True), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"), **gen)
+                           periodic=(True, True, True), seed=rv.get("seed", 0), settings=settings)
         flow = SimpleShear(rate=fl["rate"], size=tuple(size))
     else:
         clear = rv.get("wall_clearance", 2e-4)
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv["volume_fraction"], A=np.asarray(rv["A"]),
-                           periodic=(True, False, False), seed=rv.get("seed", 0), min_gap=rv.get("min_gap"), **gen)
+                           periodic=(True, False, False), seed=rv.get("seed", 0), settings=settings)
         flow = PlanarElongation(rate=fl["rate"], size=(size[0], size[1] + 2 * clear, size[2]),
                                 v_wall_min=fl.get("v_wall_min"))
     t_rve = time.perf_counter() - t0

@@ -38,6 +38,53 @@ from moldfiber.solvers.dem.sam import migrate, wrap
 log = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True, kw_only=True)
+class RVESettings:
+    """How :func:`generate_rve` packs: the method and its settings (SI units)."""
+
+    #: ``"sam"`` (random packing by compression stages; up to ~15-17 % between walls),
+    #: ``"layers"`` (layers in y of parallel fibers, one direction per layer, then one migration;
+    #: 25 % and beyond, an ordered structure) or ``"grow"`` (random centres in the final region,
+    #: locally aligned random directions, FIRE migration while the separation grows; a random
+    #: packing, 25 % between walls at l/d = 25).
+    method: str = "sam"
+    #: Surface gap aimed at between fibers, m (None: 0.02 d); every gap is at least half of it,
+    #: and no fiber end is nearer a wall than ``a - min_gap/2`` from its axis.
+    min_gap: float | None = None
+    #: Largest accepted ``|A - A_target|`` (max norm) of the result, -.
+    a_tol: float = 2e-3
+    #: Cap on the migration blocks (200 L-BFGS iterations each) per stage (``sam``, ``layers``), -.
+    max_blocks: int = 30
+    #: Fiber volume fraction of the dilute start (``sam``), -.
+    start_fraction: float = 0.05
+    #: Edge factor per compression stage (``sam``), - (in (0, 1)).
+    compression: float = 0.97
+    #: Number of layers (``layers``; None: chosen by
+    #: :func:`~moldfiber.solvers.dem.layers.layered_start`), -.
+    n_layers: int | None = None
+    #: Random tilt and offset per fiber as a fraction of the slack (``layers``), -.
+    jitter: float = 0.5
+    #: Correlation length of the starting directions, in fiber lengths (``grow``), -.
+    xi: float = 1.5
+    #: Independent share of the starting directions (``grow``), - (in [0, 1]).
+    beta: float = 0.03
+    #: Iteration cap of each attempt (``grow``), -.
+    max_iter: int = 30_000
+    #: Jam recoveries per attempt (``grow``: the worse fiber of each deep overlap turned into
+    #: its partners' direction), -.
+    max_recoveries: int = 4
+    #: New starts from the same generator when a jam persists (``grow``), -.
+    attempts: int = 3
+
+    def __post_init__(self):
+        if self.method not in ("sam", "layers", "grow"):
+            raise ValueError(f"generate_rve: method must be 'sam', 'layers' or 'grow', got {self.method!r}")
+        if not 0.0 < self.compression < 1.0:
+            raise ValueError(f"compression must lie in (0, 1), got {self.compression!r}")
+        if self.min_gap is not None and self.min_gap < 0:
+            raise ValueError(f"min_gap must be >= 0 (m), got {self.min_gap!r}")
+
+
 @dataclass
 class RVE:
     """A generated fiber packing: centres x (N, 3) m, directions p (N, 3), box corner
@@ -54,8 +101,7 @@ class RVE:
 
 
 def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True), seed=0,
-                 min_gap=None, start_fraction=0.05, compression=0.97, a_tol=2e-3, max_blocks=30,
-                 method="sam", n_layers=None, jitter=0.5, xi=1.5, beta=0.03, max_iter=30_000, max_recoveries=4, attempts=3):
+                 settings: RVESettings = RVESettings()):
     """Overlap-free fibers at a volume fraction and orientation tensor, reproducible from ``seed``.
 
     Sequential addition and migration in the spirit of Schneider (2017): the fibers are
@@ -74,25 +120,10 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         origin in x and y and starting at z = 0 when not periodic in z (the
         layout of :class:`~moldfiber.solvers.dem.flows.PlanarElongation`), at 0 otherwise.
     volume_fraction : fiber volume over region volume, - (0 < vf < 0.5).
-    A : (3, 3) target orientation tensor; the result matches it to ``a_tol`` (max norm).
+    A : (3, 3) target orientation tensor; the result matches it to ``settings.a_tol`` (max norm).
     periodic : which directions are periodic (non-periodic ones keep fiber ends inside).
-    min_gap : surface gap aimed at between fibers, m (default 0.02 d); every gap is at least
-        half of it, and no fiber end is nearer a wall than ``a - min_gap/2`` from its axis.
-    start_fraction, compression : the dilute start and the per-stage edge factor, -.
-    max_blocks : cap on the migration blocks (200 L-BFGS iterations each) per stage.
-    method : ``"sam"`` (random packing, the compression stages above; up to ~15-17 %
-        between walls) or ``"layers"`` (:mod:`moldfiber.solvers.dem.layers`: layers in y of
-        parallel fibers, one direction per layer, then one migration; 25 % and beyond, an
-        ordered structure; ``n_layers``, ``jitter`` are passed on to
-        :func:`~moldfiber.solvers.dem.layers.layered_start`) or ``"grow"`` (:mod:`moldfiber.solvers.dem.grow`:
-        random centres in the final region, locally aligned random directions with correlation
-        length ``xi`` fiber lengths and independent share ``beta``, then FIRE migration while the
-        separation grows to ``d + min_gap``, with up to ``max_recoveries`` jam recoveries (the
-        worse fiber of each deep overlap turned into its partners' direction) and, when the jam
-        persists, up to ``attempts`` new starts from the same generator; ``max_iter`` caps the
-        iterations of each attempt; a random packing, 25 % between walls at l/d = 25 for seeds
-        0-4 in 600 x 600 x 500 um and the 13904-fiber seed Table 6 RVE at 18.2 %; 30 % for
-        seeds 0 and 1 with ``attempts=1, max_recoveries=60, max_iter=200_000``).
+    seed : seed of the random generator.
+    settings : :class:`RVESettings`, the method and its settings.
 
     Returns
     -------
@@ -107,8 +138,6 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         raise ValueError(f"size must be three positive lengths in m, got {size!r}")
     if not 0.0 < volume_fraction < 0.5:
         raise ValueError(f"volume_fraction must lie in (0, 0.5), got {volume_fraction!r}")
-    if not 0.0 < compression < 1.0:
-        raise ValueError(f"compression must lie in (0, 1), got {compression!r}")
     periodic = np.asarray(periodic, bool)
     A = np.asarray(A, float)
     rng = np.random.default_rng(seed)
@@ -119,16 +148,14 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     for k in range(3):
         if not periodic[k] and size[k] < fiber.length + d:
             log.info("fiber region thinner than a fiber in direction %d: fibers tilt to fit", k)
-    gap = 0.02 * d if min_gap is None else float(min_gap)
-    if gap < 0:
-        raise ValueError(f"min_gap must be >= 0 (m), got {min_gap!r}")
+    st = settings
+    a_tol, max_blocks, compression = st.a_tol, st.max_blocks, st.compression
+    gap = 0.02 * d if st.min_gap is None else float(st.min_gap)
     sep = d + gap
-    if method not in ("sam", "layers", "grow"):
-        raise ValueError(f"generate_rve: method must be 'sam', 'layers' or 'grow', got {method!r}")
     lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
-    if method == "layers":
+    if st.method == "layers":
         x, p, nl = layered_start(n=n, A=A, size=size, periodic=periodic, hl=hl, a=a, sep=sep, rng=rng,
-                                 n_layers=n_layers, jitter=jitter)
+                                 n_layers=st.n_layers, jitter=st.jitter)
         stats = dict(iterations=0, pair_searches=0, stages=1, layers=nl)
         x, p, worst, dA = migrate(x, p, -0.5 * size, size, periodic, hl, a, sep, d, A, lam, a_tol, 0.5 * gap,
                                   max_blocks, stats)
@@ -137,12 +164,11 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
                                f"{worst / d:.3g} d and |A - target| = {dA:.3g} remain; raise max_blocks or "
                                "n_layers, or lower volume_fraction")
         return _finish(x, p, size, periodic, fiber, n, dA, stats)
-    if method == "grow":
-        return _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction,
-                     max_recoveries, attempts)
+    if st.method == "grow":
+        return _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
-    s0 = max((volume_fraction / start_fraction) ** (1.0 / 3.0), 1.0)
+    s0 = max((volume_fraction / st.start_fraction) ** (1.0 / 3.0), 1.0)
     nst = int(np.ceil(np.log(s0) / -np.log(compression))) if s0 > 1.0 else 0
     scales = s0 ** (1.0 - np.arange(nst + 1) / max(nst, 1))
     cur = size * scales[0]
@@ -188,10 +214,11 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     return _finish(x, p, size, periodic, fiber, n, dA, stats)
 
 
-def _grow(fiber, size, periodic, n, A, lam, gap, rng, xi, beta, max_iter, a_tol, volume_fraction, max_recoveries,
-          attempts):
+def _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction):
     """``method="grow"`` of :func:`generate_rve` (see :mod:`moldfiber.solvers.dem.grow`)."""
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
+    xi, beta, max_iter, a_tol = st.xi, st.beta, st.max_iter, st.a_tol
+    max_recoveries, attempts = st.max_recoveries, st.attempts
     if not xi > 0.0 or not 0.0 <= beta <= 1.0:
         raise ValueError(f"generate_rve(method='grow'): need xi > 0 and 0 <= beta <= 1, got xi={xi!r}, beta={beta!r}")
     # aim at d + gap with the walls gap further in; accept overlaps up to gap/2
