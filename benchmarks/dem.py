@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.solvers.dem import (
+    OutputControl,
     FiberSpec,
     InteractionParams,
     PlanarElongation,
@@ -54,8 +55,8 @@ def rve(vf, size, seed=1):
 def run(r, strain):
     flow = PlanarElongation(rate=RATE, size=(r.size[0], r.size[1] + 2 * CLEAR, r.size[2]))
     t0 = time.perf_counter()
-    res = simulate(r.x, r.p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE, n_out=2,
-                   interactions=InteractionParams(), control=StepControl())
+    res = simulate(r.x, r.p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE,
+                   interactions=InteractionParams(), control=StepControl(), output=OutputControl(n_out=2))
     return res, time.perf_counter() - t0
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
+from moldfiber.solvers.dem import FiberSpec, OutputControl, PlanarElongation, simulate
 from moldfiber.solvers.dem.jeffery import elongation_orbit
 from moldfiber.solvers.dem.rve import generate_rve, RVESettings, sample_orientations
 
@@ -121,7 +121,8 @@ def main(argv=None):
         flow = PlanarElongation(rate=RATE, size=(size[0], size[1] + 4e-4, size[2]))
         load0 = os.getloadavg()
         t0 = time.perf_counter()
-        res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=2.0 / RATE, n_out=41)
+        res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=2.0 / RATE,
+                       output=OutputControl(n_out=41))
         wall = time.perf_counter() - t0
         k = [int(np.argmin(np.abs(res.strain - e))) for e in STRAINS]
         summary["slice_seed1"] = dict(

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, InteractionParams, PlanarElongation, simulate
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, OutputControl, PlanarElongation, simulate
 from moldfiber.solvers.dem.geometry import closest_params_numpy
 from moldfiber.solvers.dem.neighbours import find_pairs
 from moldfiber.solvers.dem.rve import generate_rve, RVESettings
@@ -73,7 +73,7 @@ def main(argv=None):
     ip = InteractionParams(contact_stiffness=args.kn_factor * kn0, friction=args.friction)
     t0 = time.perf_counter()
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                   n_out=2, on_step=check, interactions=ip)
+                   on_step=check, interactions=ip, output=OutputControl(n_out=2))
     print(f"{len(rve.x)} fibers, {res.stats['steps']} steps, {time.perf_counter() - t0:.1f} s; smallest pair gap "
           f"{worst[0] / d:.4f} d, smallest wall gap {worst[1] / d:.4f} d over the run")
 

@@ -19,7 +19,15 @@ import time
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, PlanarElongation, RVESettings, StepControl, generate_rve, simulate
+from moldfiber.solvers.dem import (
+    FiberSpec,
+    OutputControl,
+    PlanarElongation,
+    RVESettings,
+    StepControl,
+    generate_rve,
+    simulate,
+)
 
 FIBER = FiberSpec(length=2.5e-4, diameter=1e-5)
 
@@ -47,7 +55,7 @@ def main(argv=None):
     for name, kw in settings:
         t0 = time.perf_counter()
         res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                       n_out=6, control=StepControl(**kw))
+                       control=StepControl(**kw), output=OutputControl(n_out=6))
         wall = time.perf_counter() - t0
         ref = res if ref is None else ref
         st = res.stats

@@ -12,7 +12,7 @@
 import numpy as np
 import pytest
 
-from moldfiber.solvers.dem import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, OutputControl, StepControl, Unbounded, simulate
 from moldfiber.solvers.dem.chains import bend_angles, chain_segments, segment_spec
 from moldfiber.solvers.dem.hydro import drag_coefficients
 from moldfiber.solvers.dem.jeffery import jeffery_period
@@ -43,8 +43,8 @@ def test_two_segment_chain_relaxes_exponentially():
     tau = drag_coefficients(segment_spec(fiber), mu)[2] / (2.0 * fiber.bending_stiffness)
     xs, ps = _bent_chain(fiber, np.array([1.0, 0.0, 0.0]), 0.1)
     res = simulate([[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], fiber=fiber, flow=Unbounded(L=np.zeros((3, 3))),
-                   viscosity=mu, t_end=2.0 * tau, n_out=11, interactions=OFF, snapshot_every=1,
-                   initial_segments=(xs, ps))
+                   viscosity=mu, t_end=2.0 * tau, interactions=OFF, initial_segments=(xs, ps),
+                   output=OutputControl(n_out=11, snapshot_every=1))
     t = np.array([s[0] for s in res.snapshots])
     th = np.array([bend_angles(s[2], 2)[0, 0] for s in res.snapshots])
     assert th[0] == pytest.approx(0.1)
@@ -76,8 +76,9 @@ def test_chain_in_shear_stiff_follows_jeffery_soft_buckles(stiffness, stiff):
     L = np.zeros((3, 3))
     L[0, 1] = G
     res = simulate(np.zeros((1, 3)), p0[None], fiber=fiber, flow=Unbounded(L=L), viscosity=mu,
-                   t_end=(0.8 if stiff else 0.3) * T, n_out=801, interactions=OFF, initial_segments=(xs, ps),
-                   snapshot_every=1, control=StepControl(max_strain=0.05, max_dt=0.005 if stiff else None))
+                   t_end=(0.8 if stiff else 0.3) * T, interactions=OFF, initial_segments=(xs, ps),
+                   control=StepControl(max_strain=0.05, max_dt=0.005 if stiff else None),
+                   output=OutputControl(n_out=801, snapshot_every=1))
     bend = max(bend_angles(s[2], 4).max() for s in res.snapshots)
     if not stiff:
         assert bend > 0.1, f"the soft chain should buckle; largest bend {bend:.3g} rad"

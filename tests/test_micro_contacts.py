@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from moldfiber.solvers.dem import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, OutputControl, StepControl, Unbounded, simulate
 from moldfiber.solvers.dem.hydro import drag_coefficients
 
 # parallel kernels on small inputs slow down many-fold on the shared cores (conftest)
@@ -44,8 +44,8 @@ def _pushed_together(angle):
 @pytest.mark.parametrize("angle", [np.pi / 2, np.pi / 6])
 def test_crossed_fibers_follow_the_analytic_lubrication_approach(angle):
     ip, r, h0, F, K, zperp, t_end, x, p, force = _pushed_together(angle)
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=41, interactions=ip,
-                   external_force=force, snapshot_every=1, control=StepControl(gap_fraction=0.02))
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, interactions=ip, external_force=force,
+                   control=StepControl(gap_fraction=0.02), output=OutputControl(n_out=41, snapshot_every=1))
     h = np.array([s[1][1, 2] - s[1][0, 2] - FIBER.diameter for s in res.snapshots])
     t_ref = _t_of_h(h[1:], h0, F, K, zperp, r.delta_lub)
     err = np.max(np.abs(t_ref - res.t[1:])) / t_end
@@ -63,8 +63,8 @@ def _slide_velocity(ratio, mu_f=0.3):
     x, p = _crossed(np.pi / 2, h_eq)
     Ft = ratio * mu_f * Fn
     force = np.array([[-Ft, 0.0, Fn], [Ft, 0.0, -Fn]])
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=0.2, n_out=3, interactions=ip,
-                   external_force=force, snapshot_every=1)
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=0.2, interactions=ip, external_force=force,
+                   output=OutputControl(n_out=3, snapshot_every=1))
     return (res.snapshots[-1][1][1, 0] - res.snapshots[-1][1][0, 0] - 0.0) / 0.2, Ft, Fn
 
 
@@ -95,8 +95,8 @@ def test_nearly_parallel_fibers_pressed_together_settle_parallel_at_the_spring_g
     x = np.array([[0.0, 0.0, 0.0], [0.0, d + 0.1 * d, 0.0]])
     p = np.array([[np.cos(eps / 2), -np.sin(eps / 2), 0.0], [np.cos(eps / 2), np.sin(eps / 2), 0.0]])
     force = np.array([[0.0, F, 0.0], [0.0, -F, 0.0]])
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=1.5, n_out=11, interactions=ip,
-                   external_force=force)
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=1.5, interactions=ip, external_force=force,
+                   output=OutputControl(n_out=11))
     xe, pe = res.x, res.p
     gaps = []
     for s in (-hl, hl):  # gap at each end of fiber 0, measured to fiber 1's axis
@@ -126,8 +126,8 @@ def test_nearly_parallel_fibers_crossing_in_the_middle_stop_at_the_spring_gap():
     x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, d + 0.1 * d]])
     p = np.array([[np.cos(eps / 2), -np.sin(eps / 2), 0.0], [np.cos(eps / 2), np.sin(eps / 2), 0.0]])
     force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=1.5, n_out=31, interactions=ip,
-                   external_force=force, snapshot_every=1)
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=1.5, interactions=ip, external_force=force,
+                   output=OutputControl(n_out=31, snapshot_every=1))
     gaps = np.array([segment_distance_brute(xs[0], ps[0], xs[1], ps[1], hl, n=801) - d for _, xs, ps in res.snapshots])
     expected = r.delta_sur - F / kn
     assert np.all(gaps > expected - 0.05 * r.delta_sur), gaps / r.delta_sur
@@ -140,9 +140,9 @@ def _approach(angle, n_steps, implicit):
     """Crossed fibers pushed together from 0.8 delta_lub for the analytic time to reach 4 delta_sur
     in ``n_steps`` equal steps; returns (t, h) at every step and the analytic h at those times."""
     ip, r, h0, F, K, zperp, t_end, x, p, force = _pushed_together(angle)
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=n_steps + 1, interactions=ip,
-                   external_force=force, snapshot_every=1,
-                   control=StepControl(gap_fraction=1e3, max_dt=t_end / n_steps, implicit_films=implicit))
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, interactions=ip, external_force=force,
+                   control=StepControl(gap_fraction=1e3, max_dt=t_end / n_steps, implicit_films=implicit),
+                   output=OutputControl(n_out=n_steps + 1, snapshot_every=1))
     assert res.stats["steps"] == n_steps
     h = np.array([s[1][1, 2] - s[1][0, 2] - FIBER.diameter for s in res.snapshots])
     hh = np.geomspace(r.delta_sur, h0, 20001)
@@ -180,9 +180,11 @@ def test_an_implicit_film_cannot_overshoot_in_one_long_step():
     x, p = _crossed(np.pi / 2, h0)
     force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
     for implicit, check in ((True, lambda g: g > -r.delta_sur), (False, lambda g: g < -r.delta_sur)):
-        res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=10 * K / F, n_out=2, interactions=ip,
-                       external_force=force, snapshot_every=1,
-                       control=StepControl(gap_fraction=1e3, max_move=1e3, max_dt=10 * K / F, implicit_films=implicit))
+        res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=10 * K / F, interactions=ip,
+                       external_force=force,
+                       control=StepControl(gap_fraction=1e3, max_move=1e3, max_dt=10 * K / F,
+                                           implicit_films=implicit),
+                       output=OutputControl(n_out=2, snapshot_every=1))
         h = res.snapshots[-1][1][1, 2] - res.snapshots[-1][1][0, 2] - FIBER.diameter
         assert res.stats["steps"] == 1 and check(h), (implicit, h / r.delta_sur)
 
@@ -201,8 +203,8 @@ def test_a_fast_pair_beyond_the_lubrication_cut_off_cannot_jump_through_in_one_s
     t_end = 20 * d * zperp / (2 * F)  # free approach of 20 d
     x, p = _crossed(np.pi / 2, 2 * d)
     force = np.array([[0.0, 0.0, F], [0.0, 0.0, -F]])
-    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, n_out=2, interactions=ip,
-                   external_force=force, snapshot_every=1, control=StepControl(max_move=1e3, max_dt=t_end))
+    res = simulate(x, p, fiber=FIBER, flow=STILL, viscosity=MU, t_end=t_end, interactions=ip, external_force=force,
+                   control=StepControl(max_move=1e3, max_dt=t_end), output=OutputControl(n_out=2, snapshot_every=1))
     h = res.snapshots[-1][1][1, 2] - res.snapshots[-1][1][0, 2] - d
     assert res.stats["limit_far"] >= 1
     assert res.x[1, 2] > res.x[0, 2], "fiber 1 passed through fiber 0"
@@ -224,9 +226,9 @@ def test_a_fast_fiber_beyond_the_cut_off_from_a_wall_cannot_jump_through_it():
     p = np.array([[np.cos(tilt), 0.0, np.sin(tilt)]])
     x = np.array([[0.0, 0.0, a + 2 * d + hl * np.sin(tilt)]])
     flow = PlanarElongation(rate=1e-9, size=(6e-4, 1e-3, 5e-4))
-    res = simulate(x, p, fiber=FIBER, flow=flow, viscosity=MU, t_end=t_end, n_out=2, interactions=ip,
+    res = simulate(x, p, fiber=FIBER, flow=flow, viscosity=MU, t_end=t_end, interactions=ip,
                    external_force=np.array([[0.0, 0.0, -F]]),
-                   control=StepControl(max_move=1e3, max_dt=t_end, max_strain=1.0))
+                   control=StepControl(max_move=1e3, max_dt=t_end, max_strain=1.0), output=OutputControl(n_out=2))
     end_gap = (res.x[:, 2] - hl * np.abs(res.p[:, 2]) - a)[0]
     assert res.stats["limit_far"] >= 1
     assert end_gap > -r.delta_sur, end_gap / r.delta_sur

@@ -10,7 +10,7 @@ from the end contacts, did not see it). The fast twin is
 import numpy as np
 import pytest
 
-from moldfiber.solvers.dem import FiberSpec, PlanarElongation, simulate
+from moldfiber.solvers.dem import FiberSpec, OutputControl, PlanarElongation, simulate
 from moldfiber.solvers.dem.geometry import smallest_axis_distance
 from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
@@ -32,7 +32,8 @@ def slice_run():
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=A, periodic=(True, False, False), seed=1,
                        settings=RVESettings(method="layers", n_layers=5))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
-    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=20.0, n_out=6, snapshot_every=1)
+    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=20.0,
+                   output=OutputControl(n_out=6, snapshot_every=1))
     return res, flow
 
 
@@ -58,7 +59,8 @@ def random_run():
                        periodic=(True, False, False), seed=1,
                        settings=RVESettings(method="grow", min_gap=0.1 * FIBER.diameter))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
-    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=6.0, n_out=4, snapshot_every=1)
+    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=6.0,
+                   output=OutputControl(n_out=4, snapshot_every=1))
     return res, flow
 
 

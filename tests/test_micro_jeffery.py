@@ -11,6 +11,7 @@ import pytest
 from moldfiber.solvers.dem import (
     FiberSpec,
     InteractionParams,
+    OutputControl,
     PlanarElongation,
     SimpleShear,
     StepControl,
@@ -41,9 +42,9 @@ def test_jeffery_period_within_2_percent(length, model):
     re = fiber.effective_aspect_ratio
     T = jeffery_period(G, re)
     p0 = np.array([[0.0, 0.8, 0.6]])
-    res = simulate([[0.0, 0.0, 0.0]], p0, fiber=fiber, flow=Unbounded(L=_shear(G)), viscosity=10.0,
-                   t_end=2.2 * T, n_out=4001, interactions=OFF, snapshot_every=1,
-                   control=StepControl(max_strain=0.05))
+    res = simulate([[0.0, 0.0, 0.0]], p0, fiber=fiber, flow=Unbounded(L=_shear(G)), viscosity=10.0, t_end=2.2 * T,
+                   interactions=OFF, control=StepControl(max_strain=0.05),
+                   output=OutputControl(n_out=4001, snapshot_every=1))
     t = np.array([s[0] for s in res.snapshots])
     py = np.array([s[2][0, 1] for s in res.snapshots])
     tc = _crossings(t, py)
@@ -70,7 +71,7 @@ def test_single_fiber_planar_elongation_alignment_history():
     e = 0.5
     p0 = np.array([[np.cos(1.2) * 0.9, np.sin(1.2) * 0.9, np.sqrt(1 - 0.81)]])
     res = simulate([[0.0, 0.0, 0.0]], p0, fiber=fiber, flow=Unbounded(L=np.diag([e, -e, 0.0])), viscosity=100.0,
-                   t_end=6.0, n_out=61, interactions=OFF, snapshot_every=1)
+                   t_end=6.0, interactions=OFF, output=OutputControl(n_out=61, snapshot_every=1))
     t = res.t
     P = np.array([s[2][0] for s in res.snapshots])
     tan_phi = P[:, 1] / P[:, 0]
@@ -97,8 +98,8 @@ def test_dilute_ensemble_matches_exact_jeffery_average(kind, rng):
         flow = PlanarElongation(rate=1.0, size=(2e-3, 2e-3, 2e-3))
         t_end = 2.0
     x0 = rng.uniform(0.0, 1.0, size=(n, 3)) * np.array(flow.size) + flow.box(0.0)[0]
-    res = simulate(x0, p0, fiber=fiber, flow=flow, viscosity=1.0, t_end=t_end, n_out=13, interactions=OFF,
-                   snapshot_every=1, control=StepControl(max_strain=0.05))
+    res = simulate(x0, p0, fiber=fiber, flow=flow, viscosity=1.0, t_end=t_end, interactions=OFF,
+                   control=StepControl(max_strain=0.05), output=OutputControl(n_out=13, snapshot_every=1))
     exact = isotropic_average(kind, flow.rate, fiber.effective_aspect_ratio, res.t)
     for (t, _, p), Ae, As in zip(res.snapshots, exact, res.A):
         pp = np.einsum("ni,nj->nij", p, p)

@@ -93,8 +93,8 @@ def test_contact_rhs_is_the_transpose_map(rng):
     out = np.zeros((n, 6))
     contact_rhs(n, ci, cj, ri, rj, nn, np.zeros(m), np.zeros(m), np.zeros((m, 3)), fe, out)
     y = rng.normal(size=(n, 6))
-    from moldfiber.solvers.dem.simulate import _contact_velocity
-    v = _contact_velocity(y, ci, cj, ri, rj)
+    from moldfiber.solvers.dem.step import contact_velocity
+    v = contact_velocity(y, ci, cj, ri, rj)
     assert np.isclose(np.sum(out * y), np.sum(fe * v), rtol=1e-12)
 
 

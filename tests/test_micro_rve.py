@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from moldfiber.solvers.dem import FiberSpec, InteractionParams, SimpleShear, StepControl, simulate
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, OutputControl, SimpleShear, StepControl, simulate
 from moldfiber.solvers.dem.geometry import closest_params_numpy, smallest_axis_distance
 from moldfiber.solvers.dem.rve import generate_rve, RVESettings, sample_orientations
 
@@ -60,7 +60,8 @@ def test_rve_is_reproducible_from_the_seed():
 def test_packed_shear_run_never_overlaps_beyond_the_contact_tolerance(rve):
     flow = SimpleShear(rate=1.0, size=SIZE)
     ip = InteractionParams()
-    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=100.0, t_end=0.6, n_out=7, interactions=ip)
+    res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=100.0, t_end=0.6, interactions=ip,
+                   output=OutputControl(n_out=7))
     r = ip.resolved(FIBER, 100.0, 1.0)
     tol = 0.05 * FIBER.diameter
     assert np.all(res.min_gap[1:] > -tol), f"min gaps per interval {res.min_gap[1:] / FIBER.diameter} d"

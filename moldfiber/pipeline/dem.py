@@ -34,7 +34,7 @@ from moldfiber.post.dem_plots import (
 )
 from moldfiber.solvers.dem.params import FiberSpec, InteractionParams
 from moldfiber.solvers.dem.rve import RVESettings, generate_rve
-from moldfiber.solvers.dem.simulate import StepControl, simulate
+from moldfiber.solvers.dem.simulate import OutputControl, StepControl, simulate
 
 log = logging.getLogger(__name__)
 
@@ -112,8 +112,8 @@ def run_virtual_test(case, out_dir):
     n_out = int(o.get("n_out", 41))
     vtk_every = int(o.get("vtk_every", 0)) or n_out - 1
     res = simulate(rve.x, rve.p, fiber=fiber, flow=flow, viscosity=fl["viscosity"], t_end=fl["strain"] / fl["rate"],
-                   interactions=c["interactions"], control=c["control"], n_out=n_out,
-                   n_layers=int(o.get("n_layers", 5)), snapshot_every=vtk_every)
+                   interactions=c["interactions"], control=c["control"],
+                   output=OutputControl(n_out=n_out, n_layers=int(o.get("n_layers", 5)), snapshot_every=vtk_every))
     res.stats.update(t_rve=t_rve, t_run=time.perf_counter() - t0 - t_rve, volume_fraction=rve.volume_fraction)
     write_orientation_csv(out / "orientation.csv", res)
     write_layers_csv(out / "orientation_layers.csv", res)

@@ -11,8 +11,15 @@ from moldfiber.solvers.dem.acg import sample_orientations
 from moldfiber.solvers.dem.flows import FLOWS, PlanarElongation, SimpleShear, Unbounded
 from moldfiber.solvers.dem.params import ASPECT_MODELS, FiberSpec, InteractionParams
 from moldfiber.solvers.dem.rve import RVE, RVESettings, generate_rve
-from moldfiber.solvers.dem.simulate import Result, StepControl, layer_tensors, orientation_tensor, simulate
+from moldfiber.solvers.dem.simulate import (
+    OutputControl,
+    Result,
+    StepControl,
+    layer_tensors,
+    orientation_tensor,
+    simulate,
+)
 
-__all__ = ["ASPECT_MODELS", "FLOWS", "FiberSpec", "InteractionParams", "PlanarElongation", "Result",
+__all__ = ["ASPECT_MODELS", "FLOWS", "FiberSpec", "InteractionParams", "OutputControl", "PlanarElongation", "Result",
            "RVE", "RVESettings", "SimpleShear", "StepControl", "Unbounded", "generate_rve", "layer_tensors",
            "orientation_tensor", "sample_orientations", "simulate"]
