@@ -128,7 +128,7 @@ def rigid_rotation(w=1.0):
 @pytest.fixture(scope="module")
 def one_numba_thread():
     """Pin numba to one thread for a module: parallel kernels launched on tiny inputs slow down
-    many-fold when the two shared cores are busy (measured 30-100x on this machine)."""
+    many-fold when the cores are busy."""
     from moldfiber.jit import set_threads
 
     old = set_threads(1)

@@ -229,8 +229,7 @@ def find_pairs(x, p, half_length, cut, lo, size, periodic, le_offset=0.0):
     if x.shape[0] < 2:
         return np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 3))
     if x.shape[0] >= 32 and le_offset == 0.0:
-        # fiber chunks in cells: 3-4 times faster where fibers point every way (the same pairs;
-        # 13904 fibers of the seed Table 6 RVE, 0.61 s against 1.81 s)
+        # fiber chunks in cells: faster where fibers point every way (the same pairs)
         return chunk_pairs(x, p, float(half_length), float(cut), lo, size, per)
     lo = np.array(lo, float)
     size = size.copy()

@@ -8,15 +8,14 @@ Positions (and directions): sequential addition and migration after Schneider
 enlarged region at a dilute fraction, then stages that shrink the region by a
 few percent and let centres and directions migrate down the objective
 ``sum (d + gap - dist)_+^2 + wall penetration^2 + lam |A - A_target|^2`` (numba
-kernel, limited-memory BFGS, cell-list pair search between blocks). Seen here at
-l/d = 25 and A = diag(0.45, 0.1, 0.45): 20 % and beyond in periodic boxes,
-about 15-17 % with walls in y and z 300-500 um apart; it jams above that
-(many small overlaps that no longer relax), see the RuntimeError. Random close
-packing of l/d = 25 rods is itself only about 5.4 d/l = 22 % (isotropic).
-Random RVEs to 18-25 % between walls (l/d = 25): ``method="grow"`` (:mod:`moldfiber.solvers.dem.grow`,
-locally aligned random directions and FIRE migration while the separation grows).
-Denser RVEs: ``method="layers"`` (:mod:`moldfiber.solvers.dem.layers`), layers of
-parallel fibers with one direction per layer, 25 % and beyond, an ordered structure.
+kernel, limited-memory BFGS, cell-list pair search between blocks). Between
+walls it jams at lower fractions than in periodic boxes (many small overlaps
+that no longer relax), see the RuntimeError. Random close packing of l/d = 25
+rods is itself only about 5.4 d/l = 22 % (isotropic). Denser random RVEs
+between walls: ``method="grow"`` (:mod:`moldfiber.solvers.dem.grow`, locally
+aligned random directions and FIRE migration while the separation grows).
+Denser still: ``method="layers"`` (:mod:`moldfiber.solvers.dem.layers`), layers
+of parallel fibers with one direction per layer, an ordered structure.
 
 References
 ----------
@@ -42,11 +41,10 @@ log = logging.getLogger(__name__)
 class RVESettings:
     """How :func:`generate_rve` packs: the method and its settings (SI units)."""
 
-    #: ``"sam"`` (random packing by compression stages; up to ~15-17 % between walls),
-    #: ``"layers"`` (layers in y of parallel fibers, one direction per layer, then one migration;
-    #: 25 % and beyond, an ordered structure) or ``"grow"`` (random centres in the final region,
-    #: locally aligned random directions, FIRE migration while the separation grows; a random
-    #: packing, 25 % between walls at l/d = 25).
+    #: ``"sam"`` (random packing by compression stages), ``"layers"`` (layers in y of parallel
+    #: fibers, one direction per layer, then one migration; the densest, an ordered structure) or
+    #: ``"grow"`` (random centres in the final region, locally aligned random directions, FIRE
+    #: migration while the separation grows; denser random packings between walls than ``"sam"``).
     method: str = "sam"
     #: Surface gap aimed at between fibers, m (None: 0.02 d); every gap is at least half of it,
     #: and no fiber end is nearer a wall than ``a - min_gap/2`` from its axis.
