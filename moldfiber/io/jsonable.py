@@ -10,8 +10,7 @@ def to_jsonable(x):
 
     Dicts, lists and tuples are converted recursively; anything else is
     returned as it is (``json.dumps`` then rejects what it cannot write).
-    Also usable as ``json.dumps(obj, default=to_jsonable)`` for arrays and
-    numpy scalars.
+    Use as ``json.dumps(to_jsonable(obj))``.
     """
     if isinstance(x, dict):
         return {str(k): to_jsonable(v) for k, v in x.items()}
