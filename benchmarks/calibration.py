@@ -2,8 +2,8 @@
 
 Run: ``python benchmarks/calibration.py [--repeats 1] [--out DIR]`` (writes ``DIR/calibration.json``,
 default ``out/benchmarks/calibration``)
-(about 1-2 minutes; needs ``../shared/reference/dfs_shear_meyer2020`` or
-``$MOLDFIBER_DFS_DATA``; numba compilation is cached after the first run).
+(about 1-2 minutes; needs ``--dfs-data``, default ``$MOLDFIBER_DFS_DATA`` or
+``../shared/reference/dfs_shear_meyer2020`` beside the repository; numba compilation is cached after the first run).
 
 Prints
 1. a two-parameter RSC + IBOF fit (CI, kappa; differential evolution +
@@ -30,21 +30,23 @@ import time
 import numba
 import numpy as np
 
-from moldfiber.solvers.calibrate import MEYER2020_XI, Objective, fit_model, load_meyer2020
+from moldfiber.solvers.calibrate import MEYER2020_XI, FitSettings, Objective, fit_model, load_meyer2020
 from moldfiber.solvers.calibrate.curves import SHEAR_YX
 from moldfiber.solvers.ode import integrate
 from moldfiber.pipeline.sweep import Runner
 
 from _output import add_out
 
+DFS_DATA = Path(os.environ.get("MOLDFIBER_DFS_DATA")
+                or Path(__file__).resolve().parents[2] / "shared" / "reference" / "dfs_shear_meyer2020")
 FIT = {"CI": (1e-5, 0.1), "kappa": (0.05, 1.0)}
 FIXED = {"xi": MEYER2020_XI}
 
 
-def best_fit(curves, repeats, **kw):
+def best_fit(curves, repeats, runner=None, **settings):
     best = None
     for _ in range(repeats):
-        r = fit_model(curves, "rsc", FIT, fixed=FIXED, seed=0, **kw)
+        r = fit_model(curves, "rsc", FIT, fixed=FIXED, settings=FitSettings(seed=0, **settings), runner=runner)
         if best is None or r.wall_time_s < best.wall_time_s:
             best = r
     return best
@@ -92,24 +94,29 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=1)
     add_out(ap, "calibration")
+    ap.add_argument("--dfs-data", type=Path, default=DFS_DATA,
+                    help="the dfs_shear_meyer2020 folder (default: $MOLDFIBER_DFS_DATA or ../shared/reference)")
     args = ap.parse_args()
-    one, five = load_meyer2020(10)[:1], load_meyer2020(10)
-    fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None)  # compile outside the timings
+    five = load_meyer2020(10, args.dfs_data)
+    one = five[:1]
+    quick = FitSettings(maxiter=2, uncertainty=None)
+    fit_model(one, "rsc", FIT, fixed=FIXED, settings=quick)  # compile outside the timings
     rows = [row("1 curve, serial", best_fit(one, args.repeats)),
             row("5 curves, serial", best_fit(five, args.repeats)),
             row("5 curves, serial, no profile", best_fit(five, args.repeats, uncertainty=None))]
     t0 = time.perf_counter()
     with Runner("local", n_workers=2, threads_per_worker=1) as runner:
         startup = time.perf_counter() - t0
-        fit_model(one, "rsc", FIT, fixed=FIXED, maxiter=2, uncertainty=None, runner=runner)  # warm workers
+        fit_model(one, "rsc", FIT, fixed=FIXED, settings=quick, runner=runner)  # warm workers
         rows.append(row("1 curve, 2 Dask workers", best_fit(one, args.repeats, runner=runner)))
         rows.append(row("5 curves, 2 Dask workers", best_fit(five, args.repeats, runner=runner)))
         t0 = time.perf_counter()
-        seeds_dist = runner.map(fit_model, [dict(curves=[c], model="rsc", fit=FIT, fixed=FIXED, uncertainty=None)
+        alone = FitSettings(uncertainty=None)
+        seeds_dist = runner.map(fit_model, [dict(curves=[c], model="rsc", fit=FIT, fixed=FIXED, settings=alone)
                                             for c in five])
         t_seeds_dist = time.perf_counter() - t0
     t0 = time.perf_counter()
-    seeds = [fit_model([c], "rsc", FIT, fixed=FIXED, uncertainty=None) for c in five]
+    seeds = [fit_model([c], "rsc", FIT, fixed=FIXED, settings=FitSettings(uncertainty=None)) for c in five]
     t_seeds = time.perf_counter() - t0
     assert all(a.params == b.params for a, b in zip(seeds, seeds_dist))
     ev = per_evaluation(five, max(args.repeats, 3))

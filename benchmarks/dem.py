@@ -25,9 +25,11 @@ import numpy as np
 from _output import add_out
 
 from moldfiber.solvers.dem import (
+    OutputControl,
     FiberSpec,
     InteractionParams,
     PlanarElongation,
+    RVESettings,
     StepControl,
     generate_rve,
     simulate,
@@ -45,7 +47,7 @@ def rve(vf, size, seed=1):
     more = dict(attempts=1, max_recoveries=60, max_iter=200_000) if vf > 0.27 else {}
     try:
         r = generate_rve(fiber=FIBER, size=size, volume_fraction=vf, A=A_TARGET, periodic=(True, False, False),
-                         seed=seed, method="grow", **more)
+                         seed=seed, settings=RVESettings(method="grow", **more))
     except RuntimeError as err:
         return None, str(err)
     return r, time.perf_counter() - t0
@@ -54,8 +56,8 @@ def rve(vf, size, seed=1):
 def run(r, strain):
     flow = PlanarElongation(rate=RATE, size=(r.size[0], r.size[1] + 2 * CLEAR, r.size[2]))
     t0 = time.perf_counter()
-    res = simulate(r.x, r.p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE, n_out=2,
-                   interactions=InteractionParams(), control=StepControl())
+    res = simulate(r.x, r.p, fiber=FIBER, flow=flow, viscosity=MU, t_end=strain / RATE,
+                   interactions=InteractionParams(), control=StepControl(), output=OutputControl(n_out=2))
     return res, time.perf_counter() - t0
 
 

@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, InteractionParams, PlanarElongation, simulate
+from moldfiber.solvers.dem import FiberSpec, InteractionParams, OutputControl, PlanarElongation, simulate
 from moldfiber.solvers.dem.geometry import closest_params_numpy
 from moldfiber.solvers.dem.neighbours import find_pairs
-from moldfiber.solvers.dem.rve import generate_rve
+from moldfiber.solvers.dem.rve import generate_rve, RVESettings
 
 from _output import add_out, tee
 
@@ -58,8 +58,9 @@ def _run(args):
     size = np.array([6e-4, args.height, 5e-4])
     n_layers = max(int(round(args.height / 1.8e-4)), 1)  # about 180 um per layer, as in Table 6
     rve = generate_rve(fiber=FIBER, size=size, volume_fraction=0.182, A=np.diag([0.45, 0.1, 0.45]),
-                       periodic=(True, False, False), seed=args.seed, method=args.method, min_gap=args.min_gap * FIBER.diameter,
-                       n_layers=n_layers if args.method == "layers" else None)
+                       periodic=(True, False, False), seed=args.seed,
+                       settings=RVESettings(method=args.method, min_gap=args.min_gap * FIBER.diameter,
+                                            n_layers=n_layers if args.method == "layers" else None))
     flow = PlanarElongation(rate=0.05, size=(size[0], size[1] + 4e-4, size[2]))
     d, hl = FIBER.diameter, FIBER.length / 2
     worst = [np.inf, np.inf]
@@ -87,7 +88,7 @@ def _run(args):
     ip = InteractionParams(contact_stiffness=args.kn_factor * kn0, friction=args.friction)
     t0 = time.perf_counter()
     res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                   n_out=2, on_step=check, interactions=ip)
+                   on_step=check, interactions=ip, output=OutputControl(n_out=2))
     print(f"{len(rve.x)} fibers, {res.stats['steps']} steps, {time.perf_counter() - t0:.1f} s; smallest pair gap "
           f"{worst[0] / d:.4f} d, smallest wall gap {worst[1] / d:.4f} d over the run")
 

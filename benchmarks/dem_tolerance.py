@@ -22,7 +22,15 @@ import time
 
 import numpy as np
 
-from moldfiber.solvers.dem import FiberSpec, PlanarElongation, StepControl, generate_rve, simulate
+from moldfiber.solvers.dem import (
+    FiberSpec,
+    OutputControl,
+    PlanarElongation,
+    RVESettings,
+    StepControl,
+    generate_rve,
+    simulate,
+)
 
 from _output import add_out, tee
 
@@ -46,8 +54,8 @@ def _run(args):
     """The benchmark itself (prints its figures)."""
     d = FIBER.diameter
     rve = generate_rve(fiber=FIBER, size=(6e-4, args.height, 5e-4), volume_fraction=0.182,
-                       A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1, method="grow",
-                       min_gap=0.1 * d)
+                       A=np.diag([0.45, 0.1, 0.45]), periodic=(True, False, False), seed=1,
+                       settings=RVESettings(method="grow", min_gap=0.1 * d))
     flow = PlanarElongation(rate=0.05, size=(6e-4, args.height + 4e-4, 5e-4))
     print(f"{len(rve.x)} fibers, strain {args.strain}, load {os.getloadavg()}")
     settings = [("reference", dict(cg_tol=1e-7, max_strain=0.0025, gap_fraction=0.2)),
@@ -62,7 +70,7 @@ def _run(args):
     for name, kw in settings:
         t0 = time.perf_counter()
         res = simulate(rve.x, rve.p, fiber=FIBER, flow=flow, viscosity=900.0, t_end=args.strain / flow.rate,
-                       n_out=6, control=StepControl(**kw))
+                       control=StepControl(**kw), output=OutputControl(n_out=6))
         wall = time.perf_counter() - t0
         ref = res if ref is None else ref
         st = res.stats

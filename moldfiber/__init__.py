@@ -3,7 +3,8 @@
 Public API: the orientation kinetics (:func:`rate`, :func:`integrate`,
 :func:`integrate_history`, :func:`manas_zloczower`, :func:`fourth_order`,
 the registries :data:`MODELS`, :data:`MODEL_NAMES`, :data:`CLOSURES`,
-:data:`INTEGRATORS`) and :func:`run_case` (imported on first use: it pulls in
+:data:`INTEGRATORS`), :func:`orientation_sets` (a material file's
+flow-dependent parameter sets) and :func:`run_case` (imported on first use: it pulls in
 the mesh and finite-element stack).
 
 The package is layered; a module imports only from its own floor or below:
@@ -13,21 +14,17 @@ The package is layered; a module imports only from its own floor or below:
 the command line :mod:`moldfiber.cli`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
+from moldfiber.io.materials import orientation_sets
 from moldfiber.physics.closures import CLOSURES, fourth_order
 from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.physics.kinetics import MODEL_NAMES, rate, resolve
 from moldfiber.physics.models import MODELS
 from moldfiber.solvers.ode import INTEGRATORS, integrate, integrate_history
+from moldfiber.version import __version__
 
-try:
-    __version__ = version("moldfiber")
-except PackageNotFoundError:  # a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
 __all__ = ["rate", "resolve", "integrate", "integrate_history", "manas_zloczower", "fourth_order", "MODELS",
-           "MODEL_NAMES", "CLOSURES", "INTEGRATORS", "run_case", "__version__"]
+           "MODEL_NAMES", "CLOSURES", "INTEGRATORS", "orientation_sets", "run_case", "__version__"]
 
 
 def __getattr__(name):

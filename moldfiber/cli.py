@@ -57,7 +57,8 @@ def _compare(args) -> int:
     import json
     from pathlib import Path
 
-    from moldfiber.pipeline.compare import compare_results, model_comparison, points_in_range
+    from moldfiber.pipeline.compare import model_comparison
+    from moldfiber.post.rmsd import compare_results, points_in_range
     from moldfiber.io.reference import read_orientation_profile, read_reference
 
     if args.models:
@@ -91,7 +92,7 @@ def _compare(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from moldfiber import __version__
+    from moldfiber.version import __version__
 
     parser = argparse.ArgumentParser(prog="moldfiber", description=__doc__)
     parser.add_argument("--version", action="version", version=f"moldfiber {__version__}")

@@ -11,16 +11,15 @@ import numpy as np
 import pytest
 from conftest import TYPICAL
 
-from moldfiber.solvers.calibrate import Objective, fit_model, make_curve, read_curve_csv
+from moldfiber.solvers.calibrate import FitSettings, Objective, fit_model, make_curve, read_curve_csv
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
-from moldfiber.post.calibration_plots import write_outputs
+from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.kernel import dopri_dense
 from moldfiber.pipeline.case import OrientationConfig
-from moldfiber.io.materials import load_material, read_toml
+from moldfiber.io.materials import load_material, orientation_sets, read_toml
 from moldfiber.physics.models import MODELS
 from moldfiber.solvers.ode import integrate, integrate_history
 from moldfiber.physics.kinetics import resolve
-from moldfiber.physics.flow_dependent import branches_from_material
 
 SHEAR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # L[0, 1] = G = 1/s
 ELONG = np.diag([1.0, -1.0, 0.0])  # planar elongation, e = 1/s
@@ -70,7 +69,7 @@ def test_curves_with_one_flow_share_one_integration(rng):
 def test_rsc_recovered_within_stated_uncertainty(rng):
     true = {"CI": 0.006, "kappa": 0.5}
     curves = [synthetic("rsc", true, noise=0.005, rng=rng, name=f"seed{k}") for k in range(3)]
-    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, seed=1)
+    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, settings=FitSettings(seed=1))
     for p, v in true.items():
         u = r.uncertainty[p]
         assert not (u["lower_at_bound"] or u["upper_at_bound"]), f"{p}: profile reaches a bound: {u}"
@@ -92,14 +91,15 @@ def test_every_registry_model_refits_one_parameter(model):
     if name == "b1":
         params.update({k: TYPICAL[k] for k in spec.optional})
     c = synthetic(model, {**params, name: true}, t_end=10.0, n=21)
-    r = fit_model([c], model, {name: (lo, min(hi, 1.0) if name == "xi" else hi)}, fixed=params, popsize=8,
-                  uncertainty=None)
+    r = fit_model([c], model, {name: (lo, min(hi, 1.0) if name == "xi" else hi)}, fixed=params,
+                  settings=FitSettings(popsize=8, uncertainty=None))
     assert abs(r.params[name] - true) < 1e-3 * abs(true), f"{model}: {name} = {r.params[name]}, true {true}"
 
 
 def test_outputs_are_read_by_cases(tmp_path, rng):
     c = synthetic("rsc", {"CI": 0.01, "kappa": 0.4, "xi": 0.9}, noise=0.003, rng=rng)
-    r = fit_model([c], "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, fixed={"xi": 0.9}, popsize=8)
+    r = fit_model([c], "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, fixed={"xi": 0.9},
+                  settings=FitSettings(popsize=8))
     files = write_outputs(tmp_path / "out", r, [c])
     table = read_toml(files["toml"], "fit file")["orientation"]
     cfg = OrientationConfig(**table)
@@ -118,16 +118,17 @@ def test_flow_dependent_chain_recovers_both_sets(tmp_path):
              "elongation": {"CI": 0.0019, "kappa": 1.0, "D1": 1.0, "D2": 1.0, "D3": 1.0}}
     shear = synthetic("flow_dependent", known, t_end=40.0, n=41, name="shear")
     elong = synthetic("flow_dependent", known, L=ELONG, t_end=4.0, n=41, name="elongation")
-    out = fit_flow_dependent([shear], [elong], xi=1.0, out_dir=tmp_path, popsize=6, uncertainty=None)
+    out = fit_flow_dependent([shear], [elong], xi=1.0, settings=FitSettings(popsize=6, uncertainty=None))
+    out["files"] = write_flow_dependent_outputs(tmp_path, out, [shear], [elong])
     got = out["params"]
     for k in ("CI", "kappa", "omega"):
         assert abs(got["shear"][k] - known["shear"][k]) < 1e-3 * known["shear"][k], (k, got["shear"])
     assert abs(got["elongation"]["CI"] - 0.0019) < 2e-6, got["elongation"]
     path = out["files"]["toml"]
-    sets = branches_from_material(path)  # the preset reader takes the file
+    sets = orientation_sets(path)  # the preset reader takes the file
     assert sets["shear"]["D2"] == pytest.approx(0.65, rel=1e-3) and load_material(path)["name"] == "flow_dependent"
     for c in (shear, elong):
-        A = integrate_history(ISO, c.L, c.times, model="flow_dependent", material=path, **TIGHT)
+        A = integrate_history(ISO, c.L, c.times, model="flow_dependent", **sets, **TIGHT)
         assert np.abs(A - c.A).max() < 1e-4
 
 
@@ -185,7 +186,7 @@ def test_synthetic_chain_case_recovers_table7(tmp_path):
     for k, v in t7.items():
         assert abs(p["shear"][k] - v) < 0.02 * v, f"shear {k} = {p['shear'][k]:.5g}, Table 7: {v}"
     assert abs(p["elongation"]["CI"] - 0.0019) < 0.05 * 0.0019, p["elongation"]
-    sets = branches_from_material(out["files"]["toml"])
+    sets = orientation_sets(out["files"]["toml"])
     assert sets["elongation"]["kappa"] == 1.0 and sets["shear"]["D1"] == 1.0
 
 
@@ -225,7 +226,7 @@ def test_calibrate_command(tmp_path, rng, capsys):
 def test_undetermined_parameter_is_flagged(rng):
     """CI far below what noisy data can resolve: its profile interval reaches the lower bound."""
     c = synthetic("folgar_tucker", {"CI": 1e-6}, t_end=10.0, n=41, noise=0.01, rng=rng)
-    r = fit_model([c], "folgar_tucker", {"CI": (1e-7, 0.1)}, popsize=10)
+    r = fit_model([c], "folgar_tucker", {"CI": (1e-7, 0.1)}, settings=FitSettings(popsize=10))
     u = r.uncertainty["CI"]
     assert u["lower_at_bound"] and u["lower"] == pytest.approx(1e-7) and not u["upper_at_bound"]
     assert u["upper"] < 1e-3

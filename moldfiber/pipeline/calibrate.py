@@ -2,8 +2,9 @@
 
 One registry model (``cases/calibration/dfs_rsc_10.toml``)::
 
-    [data]                       # dfs_meyer2020 = 1 | 10 | 30, or files + L (+ A0)
+    [data]                       # dfs_meyer2020 = 1 | 10 | 30 (+ dfs_dir), or files + L (+ A0)
     dfs_meyer2020 = 10
+    dfs_dir = "../../../shared/reference/dfs_shear_meyer2020"
     [fit]
     model = "rsc"
     closure = "ibof"
@@ -17,6 +18,7 @@ table (``xi``, ``closure`` and the optimizer options) and ``[shear.data]``,
 unknown key is an error naming the key and the file.
 """
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,21 +26,28 @@ import numpy as np
 
 from moldfiber.pipeline.config import load_config
 from moldfiber.solvers.calibrate.curves import load_meyer2020, read_curve_csv
-from moldfiber.solvers.calibrate.fit import fit_model
-from moldfiber.post.calibration_plots import write_outputs
+from moldfiber.solvers.calibrate.fit import FitSettings, fit_model
+from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
-__all__ = ["DataConfig", "FitConfig", "load_curves", "run_config"]
+__all__ = ["DataConfig", "FitConfig", "load_curves", "run_config", "DFS_ENV"]
+
+#: Environment variable naming the DFS data folder when a calibration file gives no ``dfs_dir``.
+DFS_ENV = "MOLDFIBER_DFS_DATA"
 
 
 @dataclass(frozen=True, kw_only=True)
 class DataConfig:
-    """Curves: ``dfs_meyer2020`` (1, 10 or 30: the public DFS shear data, all seeds) or ``files``
+    """Curves: ``dfs_meyer2020`` (1, 10 or 30: the public DFS shear data, all seeds, from the folder
+    ``dfs_dir``, relative to the calibration file; default ``$MOLDFIBER_DFS_DATA``) or ``files``
     (CSV, relative to the calibration file) run at the velocity gradient ``L`` (3x3, 1/s) from
     ``A0`` (3x3; default each file's first row, at t = 0)."""
 
     #: Public DFS shear data set by fiber volume fraction in percent: 1, 10 or 30 (all seeds).
     dfs_meyer2020: int | None = None
+    #: Folder of the DFS data (``dfs_shear_meyer2020``), relative to the calibration file; default
+    #: ``$MOLDFIBER_DFS_DATA``.
+    dfs_dir: str | None = None
     #: Curve CSV files, relative to the calibration file.
     files: list = field(default_factory=list)
     #: Velocity gradient (3x3, 1/s) the files were run at.
@@ -160,7 +169,11 @@ def load_curves(data: DataConfig, base: Path, where="data"):
     if (data.dfs_meyer2020 is None) == (not data.files):
         raise ValueError(f"[{where}]: give either dfs_meyer2020 = 1 | 10 | 30 or files = [...] (with L)")
     if data.dfs_meyer2020 is not None:
-        return load_meyer2020(data.dfs_meyer2020)
+        root = data.dfs_dir if data.dfs_dir is not None else os.environ.get(DFS_ENV)
+        if root is None:
+            raise ValueError(f"[{where}]: dfs_meyer2020 needs the data folder: dfs_dir = \"...\" "
+                             f"(the dfs_shear_meyer2020 folder, relative to the file) or ${DFS_ENV}")
+        return load_meyer2020(data.dfs_meyer2020, base / root)
     if data.L is None:
         raise ValueError(f"[{where}]: files need the velocity gradient L = [[...], [...], [...]] (1/s)")
     A0 = None if data.A0 is None else np.asarray(data.A0, dtype=float)
@@ -194,16 +207,19 @@ def run_config(path, out_dir, runner=None) -> dict:
         opts = {k: getattr(fd, k) for k in _OPTIONS[1:]}
         opts["uncertainty"] = None if fd.uncertainty == "none" else fd.uncertainty
         out = fit_flow_dependent(curves["shear"], curves["elongation"], shear=branches["shear"],
-                                 elongation=branches["elongation"], xi=float(fd.xi), out_dir=out_dir,
-                                 stem=path.stem, runner=runner, **opts, closure=fd.closure)
-        return {"files": out["files"], "params": out["params"], "wall_time_s": out["wall_time_s"]}
+                                 elongation=branches["elongation"], xi=float(fd.xi), runner=runner,
+                                 settings=FitSettings(**opts), closure=fd.closure)
+        files = write_flow_dependent_outputs(out_dir, out, curves["shear"], curves["elongation"], stem=path.stem)
+        return {"files": files, "params": out["params"], "wall_time_s": out["wall_time_s"]}
     if cfg.fit is None or cfg.data is None or cfg.shear is not None or cfg.elongation is not None:
         raise ValueError(f"calibration file {path}: needs exactly the tables [data] and [fit] "
                          "(or [flow_dependent], [shear.*], [elongation.*])")
     data, fit = cfg.data, cfg.fit
     curves = load_curves(data, base)
     try:
-        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, **fit.kwargs())
+        kw = fit.kwargs()
+        settings = FitSettings(**{k: kw.pop(k) for k in _OPTIONS[1:]})
+        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, settings=settings, **kw)
     except ValueError as exc:
         raise ValueError(f"calibration file {path}: {exc}") from None
     files = write_outputs(out_dir, res, curves, stem=path.stem, source=str(path))

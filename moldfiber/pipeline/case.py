@@ -84,7 +84,7 @@ def run_case(case_path, out_dir, *, progress=True, on_step=(), overwrite=False) 
     callbacks (frame writer, recorders, orientation transport). ``overwrite``: replace the results
     of an earlier run in ``out_dir`` (without it such a folder is an error naming it).
     """
-    from moldfiber import __version__
+    from moldfiber.version import __version__
 
     case = case_path if isinstance(case_path, Case) else load_case(case_path)
     solver = _check(case)

@@ -27,8 +27,8 @@ from moldfiber.post.dem_plots import (
     write_pvd,
 )
 from moldfiber.solvers.dem.params import FiberSpec, InteractionParams
-from moldfiber.solvers.dem.rve import generate_rve
-from moldfiber.solvers.dem.simulate import StepControl, simulate
+from moldfiber.solvers.dem.rve import RVESettings, generate_rve
+from moldfiber.solvers.dem.simulate import OutputControl, StepControl, simulate
 
 log = logging.getLogger(__name__)
 
@@ -150,24 +150,24 @@ def run_virtual_test(case, out_dir):
     fiber, rv, fl, o = c.fiber, c.rve, c.flow, c.output
     size = np.asarray(rv.size, float)
     t0 = time.perf_counter()
-    gen = dict(method=rv.method, n_layers=rv.n_layers)
-    gen.update({k: getattr(rv, k) for k in _GROW_KEYS if getattr(rv, k) is not None})
+    settings = RVESettings(method=rv.method, n_layers=rv.n_layers, min_gap=rv.min_gap,
+                           **{k: getattr(rv, k) for k in _GROW_KEYS if getattr(rv, k) is not None})
     if fl.kind == "shear":
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv.volume_fraction, A=np.asarray(rv.A),
-                           periodic=(True, True, True), seed=rv.seed, min_gap=rv.min_gap, **gen)
+                           periodic=(True, True, True), seed=rv.seed, settings=settings)
         flow = SimpleShear(rate=fl.rate, size=tuple(size))
     else:
         clear = rv.wall_clearance
         rve = generate_rve(fiber=fiber, size=size, volume_fraction=rv.volume_fraction, A=np.asarray(rv.A),
-                           periodic=(True, False, False), seed=rv.seed, min_gap=rv.min_gap, **gen)
+                           periodic=(True, False, False), seed=rv.seed, settings=settings)
         flow = PlanarElongation(rate=fl.rate, size=(size[0], size[1] + 2 * clear, size[2]),
                                 v_wall_min=fl.v_wall_min)
     t_rve = time.perf_counter() - t0
     n_out = int(o.n_out)
     vtk_every = int(o.vtk_every) or n_out - 1
     res = simulate(rve.x, rve.p, fiber=fiber, flow=flow, viscosity=fl.viscosity, t_end=fl.strain / fl.rate,
-                   interactions=c.interactions, control=c.control, n_out=n_out,
-                   n_layers=int(o.n_layers), snapshot_every=vtk_every)
+                   interactions=c.interactions, control=c.control,
+                   output=OutputControl(n_out=n_out, n_layers=int(o.n_layers), snapshot_every=vtk_every))
     res.stats.update(t_rve=t_rve, t_run=time.perf_counter() - t0 - t_rve, volume_fraction=rve.volume_fraction)
     write_orientation_csv(out / "orientation.csv", res)
     write_layers_csv(out / "orientation_layers.csv", res)

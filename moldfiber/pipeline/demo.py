@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.solvers.ode import integrate_history
+from moldfiber.io.materials import orientation_sets
 from moldfiber.physics.flowtype import manas_zloczower
+from moldfiber.solvers.ode import integrate_history
 
 
 def demo_flows() -> dict:
@@ -52,7 +53,7 @@ def run_demo(out_dir, *, strain=50.0, n_out=201, material="pbt_gf30") -> list[Pa
     mz = manas_zloczower(L, clip=True)
     times = np.linspace(0.0, strain, n_out)  # gamma_dot = 1 1/s: time = strain
     A0 = np.broadcast_to(np.eye(3) / 3.0, L.shape)
-    A = integrate_history(A0, L, times, model="flow_dependent", material=material)
+    A = integrate_history(A0, L, times, model="flow_dependent", **orientation_sets(material))
     fig = Figure(figsize=(13, 4))
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 3, sharey=True)

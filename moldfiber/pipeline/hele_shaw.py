@@ -20,7 +20,7 @@ import numpy as np
 from moldfiber.io.fill_output import FrameWriter, ProbeSampler, hele_shaw_frame, probe_nodes
 from moldfiber.io.mesh import load_mesh
 from moldfiber.pipeline import inputs
-from moldfiber.pipeline.registry import Solver, register
+from moldfiber.pipeline.solver import Solver
 from moldfiber.pipeline.summary import Summary
 from moldfiber.pipeline.thermal import thermal_settings, thermal_summary
 from moldfiber.post.weld import WELD_ANGLE_DEG, weld_lines
@@ -158,6 +158,3 @@ class HeleShaw(Solver):
         summary.wall_time_s = time.perf_counter() - wall0
         summary.time_split_s = _time_split(res, orientation, summary.wall_time_s, thermal is not None)
         return summary
-
-
-register(HeleShaw())

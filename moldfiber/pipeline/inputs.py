@@ -1,7 +1,7 @@
 """What a case's tables resolve to before a solver runs: the viscosity law, the orientation model's
 parameters and inlet, the preset tables of the material file."""
 
-from moldfiber.io.materials import load_material
+from moldfiber.io.materials import load_material, with_orientation_sets
 from moldfiber.physics.rheology import make_viscosity
 
 __all__ = ["viscosity", "orientation_params", "orientation_inlet", "preset_table"]
@@ -28,7 +28,8 @@ def viscosity(case):
 
 
 def orientation_params(case):
-    """Model parameters of the case; ``flow_dependent`` takes the material preset's sets by default."""
+    """Model parameters of the case; ``flow_dependent`` takes the material preset's sets by default
+    (a ``material`` key, given or defaulted, is replaced by that file's sets)."""
     o = case.orientation
     params = dict(o.params)
     if o.model == "flow_dependent" and not {"shear", "elongation", "material"} & params.keys():
@@ -36,7 +37,7 @@ def orientation_params(case):
             raise ValueError(f"case file {case.path}: [orientation] model flow_dependent needs params "
                              "(shear/elongation or material) or a [material] preset with orientation data")
         params["material"] = _preset_path(case)
-    return params
+    return with_orientation_sets(params)
 
 
 def orientation_inlet(case):

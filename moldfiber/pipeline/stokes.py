@@ -21,7 +21,7 @@ from moldfiber.io.reference import write_orientation_profile
 from moldfiber.io.stokes_vtu import stokes_frame
 from moldfiber.io.volume_mesh import load_volume_mesh
 from moldfiber.pipeline import inputs
-from moldfiber.pipeline.registry import Solver, register
+from moldfiber.pipeline.solver import Solver
 from moldfiber.pipeline.summary import Summary
 from moldfiber.post.profile_plots import plot_profile
 from moldfiber.post.through_thickness import through_thickness
@@ -153,7 +153,3 @@ class Stokes(Solver):
                 entry.update(orientation_csv=str(csv), orientation_png=str(png_a))
             probes[name] = entry
         return probes
-
-
-register(Stokes(2))
-register(Stokes(3))

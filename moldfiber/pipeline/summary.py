@@ -23,16 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from moldfiber.io.jsonable import to_jsonable
+
 __all__ = ["Summary", "digest"]
-
-
-def _plain(o):
-    """numpy scalars and arrays as JSON numbers and lists."""
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
 @dataclass(kw_only=True)
@@ -96,7 +89,7 @@ class Summary:
     def write(self, out) -> dict:
         """Write ``out/summary.json``; return its mapping."""
         d = self.to_dict()
-        (Path(out) / "summary.json").write_text(json.dumps(d, indent=1, default=_plain))
+        (Path(out) / "summary.json").write_text(json.dumps(to_jsonable(d), indent=1))
         return d
 
 

@@ -17,7 +17,7 @@
 and runs (1) the virtual shear and elongation tests, (2) the fit of the
 flow-dependent model's shear set (to the shear test) and elongation set (to
 the elongation test), written as a material-layout parameter file, (3) the
-case with ``[orientation] params = { material = <that file> }``. It writes
+case with the flow-dependent sets of that file as its ``[orientation] params``. It writes
 ``DIR/dem_shear``, ``DIR/dem_elongation``, ``DIR/calibration``, ``DIR/case``
 and ``DIR/workflow.json``: each stage's result and time.
 """
@@ -118,8 +118,11 @@ def _dem_stage(case_path, out, kind):
 
 def run_workflow(path, out_dir, *, progress=False) -> dict:
     """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
-    from moldfiber.post.calibration_plots import _jsonable
+    from moldfiber.io.jsonable import to_jsonable
+    from moldfiber.post.calibration_plots import write_flow_dependent_outputs
+    from moldfiber.solvers.calibrate.fit import FitSettings
     from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
+    from moldfiber.io.materials import orientation_sets
     from moldfiber.pipeline.case import load_case, run_case
 
     wall0 = time.perf_counter()
@@ -136,12 +139,12 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
         raise ValueError(f"workflow file {path}: the shear and elongation DEM cases have fibers of other shape "
                          f"factors ({xi_s:.6f}, {xi_e:.6f}); the flow-dependent model has one xi")
     fit = cfg.fit
-    kw = {k: getattr(fit, k) for k in ("popsize", "seed") if getattr(fit, k) is not None}
+    settings = FitSettings(**{k: getattr(fit, k) for k in ("popsize", "seed") if getattr(fit, k) is not None})
     t0 = time.perf_counter()
     res = fit_flow_dependent([curves["shear"]], [curves["elongation"]], shear=_bounds(fit.shear),
-                             elongation=_bounds(fit.elongation), xi=xi_s, closure=fit.closure,
-                             out_dir=out / "calibration", **kw)
-    params_file = res["files"]["toml"]
+                             elongation=_bounds(fit.elongation), xi=xi_s, closure=fit.closure, settings=settings)
+    files = write_flow_dependent_outputs(out / "calibration", res, [curves["shear"]], [curves["elongation"]])
+    params_file = files["toml"]
     summary["stages"]["calibration"] = {
         "params": res["params"], "file": params_file, "wall_time_s": time.perf_counter() - t0,
         "rms": {"shear": res["shear"].rms, "elongation": res["elongation"].rms},
@@ -153,14 +156,14 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     if cfg.case.size is not None:
         mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg.case.size)})
     case = dataclasses.replace(case, mesh=mesh, orientation=dataclasses.replace(
-        case.orientation, model="flow_dependent", params={"material": params_file}))
+        case.orientation, model="flow_dependent", params=orientation_sets(params_file)))
     t0 = time.perf_counter()
     s = run_case(case, out / "case", progress=progress)
     summary["stages"]["case"] = {"case": str(case.path), "out": str(out / "case"), "n_nodes": s["n_nodes"],
                                  "fill_time_s": s["fill_time_s"], "profiles": s["orientation"]["profiles"],
                                  "wall_time_s": time.perf_counter() - t0}
     summary["wall_time_s"] = time.perf_counter() - wall0
-    (out / "workflow.json").write_text(json.dumps(_jsonable(summary), indent=1))
+    (out / "workflow.json").write_text(json.dumps(to_jsonable(summary), indent=1))
     return summary
 
 
