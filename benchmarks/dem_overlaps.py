@@ -9,9 +9,8 @@ list). Each step prints the smallest fiber-fiber and fiber-wall gaps; when a pai
 more than ``--report`` d it also prints the pair: ids, closest-point parameters s/hl and t/hl,
 |cos| of its angle, the x image shift and the position. ``inf`` means no overlapping pair.
 The same check (then by an instrumented copy of ``simulate``) found the cause of the Table 6
-overlaps: nearly parallel pairs crossing in the middle of their overlap. Measured 2026-12-15
-07:10 UTC (load 2.0, 2503 fibers, strain 1, 27 s): no overlapping pair at any step, smallest
-wall gap 0.0093 d.
+overlaps: nearly parallel pairs crossing in the middle of their overlap. With the current
+defaults (2503 fibers, strain 1) no pair overlaps at any step.
 
 What it prints is also written to ``DIR/dem_overlaps.txt`` (``--out DIR``, default
 ``out/benchmarks/dem_overlaps``); ``--quick`` runs a short version.

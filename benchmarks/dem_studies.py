@@ -21,7 +21,7 @@ Hencky strain 2). Differences to the paper, forced by size:
   fraction, as the paper did, but at 2.5 %, not the base case's 3.9 % (the paper does not state
   its value; its Table 4 run has 3.9 % at l/d = 107): at l/d = 150, 3.9 % is phi l/d = 5.9,
   above the contact-limited density of random rods (about 5.4 isotropic), and the random
-  ``grow`` RVE does not pack it here (2026-12-15: separation 0.39-0.66 d after 25000-30000
+  ``grow`` RVE does not pack it here (separation 0.39-0.66 d after 25000-30000
   iterations in 2.4 l x 0.6-1.0 l x 1.2-2 l regions with correlation length 1.5 or 3 l; 0.55 d
   and still creeping after 8500 iterations, 150 s, in the 2.4 l x 1.6 l x 2 l region); at
   2.5 % (phi l/d = 3.75) it packs in 19 s (5500 fibers). The region is the base case's in

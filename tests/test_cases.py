@@ -427,6 +427,9 @@ def test_calibration_case_coarse_run(name, tmp_path, dfs_data):
         text, n = re.subn(rf"(?m)^{key} = .*$", line, text)
         if not n:
             text = text.replace("[fit]\n", f"[fit]\n{line}\n")
+    # the copy lives in tmp_path: its data folder is the fixture's, absolute
+    text, n = re.subn(r"(?m)^dfs_dir = .*$", f'dfs_dir = "{Path(dfs_data).as_posix()}"', text)
+    assert n == 1, f"{name}: no dfs_dir line to point at the data"
     (tmp_path / "in").mkdir()
     path = tmp_path / "in" / Path(name).name
     path.write_text(text)

@@ -1,7 +1,7 @@
 """Integration of dA/dt = f(A, L): reference values, steady states, Jeffery orbits, integrators.
 
 Tiers: analytic benchmarks (the single-fiber Jeffery orbit), reference values
-(issue 2: both agree to 10 digits with two independent codes), physical
+(both agree to 10 digits with two independent codes), physical
 invariants (RSC-type steady states do not depend on kappa), and agreement
 between the integrators of the registry.
 """

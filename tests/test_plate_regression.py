@@ -3,7 +3,7 @@
 The stored reference ``tests/data/plate_profiles_regression.csv`` is
 moldfiber's own output (a REGRESSION GUARD, not an independent reference),
 regenerated with ``python tests/plate_regression.py``. Tolerance 5e-3 on every
-component of A, measured 2026-12-14: the Gauss-Seidel solves stop at updates
+component of A: the Gauss-Seidel solves stop at updates
 below tol = 1e-5 per node-layer (the default), and the profiles at tol 1e-4,
 1e-5 and 1e-6 differ by at most 2.9e-3 (pos3, filled last) — an upper bound
 for run-to-run and platform differences, which perturb the iterations less;

@@ -1,4 +1,4 @@
-"""SUPG transport of A (groundwork of issue 4): solver checks and the center-gated disk.
+"""SUPG transport of A: solver checks and the center-gated disk.
 
 The disk reference is independent of the transport: a tight-tolerance ODE
 along r per layer (DESIGN.md section 6).
@@ -80,8 +80,8 @@ def test_explicit_and_implicit_agree_at_small_steps(rng):
 def test_center_gated_disk_against_exact_reference():
     """Analytic disk kinematics, flow-dependent model: bounded eigenvalue RMSD that falls under refinement.
 
-    Measured (2026-12-14): RMSD 0.043 at 40 rings, 0.027 at 80 (backward Euler); issue 4 asks
-    for < 0.01 at the default resolution, which this groundwork does not reach yet.
+    With backward Euler the RMSD is about 0.04 at 40 rings and 0.03 at 80: first order, well above
+    what the coupled scheme reaches (tests/test_transport_accuracy.py).
     """
     coarse = run_disk_transport(n_r=20, n_layers=6, params=orientation_sets("pbt_gf30"))
     fine = run_disk_transport(n_r=40, n_layers=6, params=orientation_sets("pbt_gf30"))

@@ -11,9 +11,8 @@
   seen the strain ``gamma = 2 (z/b)(x/b)/(1 - (z/b)^2)``, and the reference is
   the pointwise integral of the model in simple shear up to that strain.
 
-Errors are eigenvalue RMSDs (``eigenvalue_rmsd``). Measured 2026-12-14 on one
-core (numba threads pinned to 1: the two cores are shared): about 45 s for
-the default tests. Run ``python -m pytest tests/test_transport_accuracy.py -q -s``;
+Errors are eigenvalue RMSDs (``eigenvalue_rmsd``). On one core (numba threads
+pinned to 1) the default tests take about 45 s. Run ``python -m pytest tests/test_transport_accuracy.py -q -s``;
 ``-m slow`` adds refinement studies beyond the defaults (about 2 min).
 """
 

@@ -10,8 +10,7 @@ eigenvalues >= -1e-8; the errors against the exact disk reference
 (``disk_reference``, a tight-tolerance ODE along r per layer) are bounded
 with the margins stated in each test.
 
-Measured 2026-12-14 on one core (numba threads pinned to 1: the two cores
-are shared): the whole file takes about 20 s. Run:
+On one core (numba threads pinned to 1) the whole file takes about 20 s. Run:
 ``python -m pytest tests/test_transport_stability.py -q -s``; ``-m slow``
 adds the registry at huge steps (about 50 s).
 """
@@ -347,8 +346,8 @@ def test_valid_inlets_are_accepted():
 
 
 _NON_REALIZABLE = [[1.2, -0.1, -0.1, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 0.6, 0.0, 0.0]]
-_NOT_CHECKED = ("reported 2026-12-14: check_orientation_tensor (tensors.py:230), used by inlet_tensor "
-                "(transport/run.py:44) and OrientationTransport (transport/orientation.py:107), checks shape, "
+_NOT_CHECKED = ("check_orientation_tensor (physics/tensors.py), used by inlet_tensor "
+                "(solvers/transport/run.py) and OrientationTransport (solvers/transport/orientation.py), checks shape, "
                 "symmetry and trace only, not the eigenvalues")
 
 

@@ -3,8 +3,8 @@
 :func:`write_unstructured` writes VTK's XML UnstructuredGrid format itself
 (inline base64, zlib-compressed blocks, UInt64 headers; the layout meshio
 and VTK write): meshio's writer compresses at zlib level 6 in one thread,
-which was most of the output time of the plate (9 of 11 s at 21k nodes x 20
-layers). Level 1 is 2.4x faster for 5 % larger files, and zlib releases the
+which was most of the output time of a plate run. Level 1 is a few times faster for
+slightly larger files, and zlib releases the
 GIL, so the blocks are compressed on all cores. The files are read back by
 meshio and pyvista in the tests.
 """

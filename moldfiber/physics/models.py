@@ -1,4 +1,4 @@
-"""Orientation models as compositions of terms (seed section 2.2, DESIGN.md section 4).
+"""Orientation models as compositions of terms (seed section 2.2).
 
 Every model is ``dA/dt = Ah_kappa(A, L) + gamma_dot * diffusion(A, C, kappa)``:
 

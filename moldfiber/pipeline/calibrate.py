@@ -56,6 +56,9 @@ class DataConfig:
     A0: list | None = None
 
 
+_FS = FitSettings()   # the one source of the optimizer defaults
+
+
 @dataclass(frozen=True, kw_only=True)
 class FitConfig:
     """``model`` of the registry, ``bounds`` (name -> [low, high]), ``fixed`` parameters, ``closure``,
@@ -77,17 +80,17 @@ class FitConfig:
     #: Parameter name -> ``log`` or ``linear`` search scale.
     scale: dict = field(default_factory=dict)
     #: Random seed of the optimizer.
-    seed: int = 0
+    seed: int = _FS.seed
     #: Population size (-) of the optimizer.
-    popsize: int = 15
+    popsize: int = _FS.popsize
     #: Largest number (-) of optimizer generations.
-    maxiter: int = 300
+    maxiter: int = _FS.maxiter
     #: Relative convergence tolerance (-) of the optimizer.
-    tol: float = 1e-3
+    tol: float = _FS.tol
     #: Parameter uncertainty: ``profile`` or ``none``.
-    uncertainty: str = "profile"
+    uncertainty: str = _FS.uncertainty
     #: Fit every curve alone too.
-    per_curve: bool = False
+    per_curve: bool = _FS.per_curve
 
     def kwargs(self):
         return dict(closure=self.closure, components=self.components, weights=self.weights,

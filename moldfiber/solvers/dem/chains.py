@@ -11,8 +11,8 @@ ends meet at joints. Each segment is a body of the inertia-free balance
 * the bending moment ``M = k_b theta`` about ``p_i x p_{i+1}`` (``k_b = E I / l_s``),
   +M on segment i and -M on i+1 (seed eq. 34), explicit, with ``dt <= 0.2 zeta_rot,s / k_b``.
 
-Hydrodynamics: a chain of locally dragged segments rotates with xi = 1 (the trap of
-DESIGN.md section 7). The background motion of segment k is therefore the rigid Jeffery
+Hydrodynamics: a chain of locally dragged segments rotates with xi = 1 (a known trap
+of chain models). The background motion of segment k is therefore the rigid Jeffery
 motion of its chain (direction ``p_c``, end-to-end; centroid ``x_c``) plus the local
 axial stretching of the flow, ``U0_k = L x_k - (1 - xi) s_k (D p_c - (p_c.D p_c) p_c)``
 with ``s_k = (x_k - x_c).p_c``, and its background rotation is Jeffery's for its own

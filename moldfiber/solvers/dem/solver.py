@@ -204,8 +204,7 @@ def _gather(y, p, zeta, ri, rj, f, start, ent, out):
 def apply_operator_lists(y, p, zeta, ci, cj, ri, rj, nn, cn, ct, start, ent, f, out):
     """``out = A y`` as :func:`apply_operator` (its twin): the contact forces ``f`` (M, 3,
     work array) per contact, then a gather per fiber over ``contact_lists`` (scalar code,
-    no temporaries: 2.0 ms against 11-16 ms per product on a Table 6 system of 13904
-    fibers and 87k contacts)."""
+    no temporaries: several times faster than the twin; ``benchmarks/dem.py`` measures it)."""
     _contact_forces(y, ci, cj, ri, rj, nn, cn, ct, f)
     _gather(y, p, zeta, ri, rj, f, start, ent, out)
 
@@ -298,10 +297,9 @@ def _direction(d, z, beta):
 def pcg(b, p, zeta, ci, cj, ri, rj, nn, cn, ct, x0, tol, maxiter):
     """Solve A y = b by block-Jacobi preconditioned CG; returns (y, iterations, rel. residual).
 
-    Serial on purpose: with ``prange`` and 2 threads on this shared 2-core machine (another
-    job on one core) an iteration took 58-66 ms against 2.9 ms serial (Table 6 system,
-    2026-12-15, load 2-3); the old kernels (:func:`apply_operator`, :func:`block_preconditioner`,
-    kept as twins) took 17-23 ms."""
+    Serial on purpose: an iteration is a few ms, too short for ``prange`` threads to pay off
+    when another job shares the cores; the twins :func:`apply_operator` and
+    :func:`block_preconditioner` are several times slower."""
     n = b.shape[0]
     start, ent = contact_lists(n, ci, cj)
     f = np.empty((ci.shape[0], 3))

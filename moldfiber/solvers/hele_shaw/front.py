@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import connected_components
 
 from moldfiber.jit import jit
 
-__all__ = ["adjacency", "reachable", "front_factor", "inflow", "time_to_fill", "advance", "advance_numpy"]
+__all__ = ["adjacency", "reachable", "front_factor", "inflow", "time_to_fill", "advance", "advance_numpy", "fill_step"]
 
 _FULL = 1.0
 
@@ -323,3 +323,41 @@ def connected(W, mask) -> np.ndarray:
     out = np.full(W.shape[0], -1)
     out[mask] = lab
     return out
+
+
+def fill_step(f, V, Q, dt, W, active, *, t, inflow, injected, fill_time, res, overflow=None):
+    """Advance the control volumes by one fill step and book it: the one step of every fill solver.
+
+    Adds ``Q dt`` with :func:`advance`, stamps the fill time (s) of the nodes the step fills into
+    ``fill_time`` (in place), and appends the step start, the gate flow rate ``inflow`` (m^3/s), the
+    injected and the filled volume (m^3) to the histories of ``res``
+    (:class:`~moldfiber.solvers.record.FillResult`), with its largest relative mass error. ``overflow``,
+    if given, is called as ``overflow(f_old, f, V)`` right after the advance (the thermal state's
+    bookkeeping of the melt passed on). The gate pressure history is the caller's.
+
+    Returns
+    -------
+    f : ndarray
+        Fill fractions after the step.
+    t : float
+        Time at the end of the step, s.
+    injected : float
+        Volume injected since the start, m^3.
+    filled : float
+        Melt volume in the cavity, m^3.
+    """
+    f_old = f
+    f, theta = advance(f, V, Q, dt, W, active)
+    if overflow is not None:
+        overflow(f_old, f, V)
+    new = ~np.isnan(theta)
+    fill_time[new] = t + theta[new] * dt
+    injected += inflow * dt
+    t += dt
+    filled = float(np.dot(f, V))
+    res.max_mass_error = max(res.max_mass_error, abs(filled - injected) / injected)
+    res.time_s.append(t - dt)   # the step start, as t - dt after the update (the histories' convention)
+    res.flow_rate.append(inflow)
+    res.injected.append(injected)
+    res.filled.append(filled)
+    return f, t, injected, filled

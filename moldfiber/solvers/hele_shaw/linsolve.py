@@ -25,8 +25,9 @@ import scipy.sparse.linalg as spla
 logger = logging.getLogger(__name__)
 
 METHODS = ("auto", "direct", "amg")
-AUTO_AMG_ABOVE = 40000  # unknowns; plate fills (benchmarks/filling.py, 2 cores): direct 13.4 s vs
-# AMG 17.2 s of solves at 21k nodes, direct 43.7 s vs AMG 40.4 s at 52k nodes
+#: unknowns above which ``auto`` takes AMG: the crossover of direct and AMG solves in plate fills
+#: (``benchmarks/filling.py`` measures both)
+AUTO_AMG_ABOVE = 40000
 
 
 def _factor(A):

@@ -110,8 +110,8 @@ def fill(cavity, viscosity, *, flow_rate=None, gate_pressure=None, profile=None,
     """
     from threadpoolctl import threadpool_limits
 
-    # BLAS threads on the small vector work of CG only fight the numba kernels for the cores:
-    # measured on the 21k plate, 2 cores: pressure solves 60 s -> 26 s with one BLAS thread
+    # BLAS threads on the small vector work of CG only fight the numba kernels for the cores
+    # (the pressure solves of a plate fill take about half as long with one BLAS thread)
     with threadpool_limits(limits=1, user_api="blas"):
         return _fill(cavity, viscosity, flow_rate=flow_rate, gate_pressure=gate_pressure, profile=profile,
                      max_pressure=max_pressure, switchover=switchover, end_time=end_time, settings=settings,
@@ -243,23 +243,11 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
                 gate_in *= total / max(gate_in.sum(), 1e-300)
             state.advance(dt, f=f, A=A, p=p, gate_in=gate_in, wet=step.wet)
             res.thermal_time_s += time.perf_counter() - tk
-        f_old = f
-        f, theta = fr.advance(f, V, Q, dt, W, active)
-        if state is not None:
-            state.overflow(f_old, f, V)
-        new = ~np.isnan(theta)
-        fill_time[new] = t + theta[new] * dt
-        injected += total * dt
-        t += dt
+        f, t, injected, vol = fr.fill_step(f, V, Q, dt, W, active, t=t, inflow=total, injected=injected,
+                                           fill_time=fill_time, res=res,
+                                           overflow=None if state is None else state.overflow)
         k += 1
-        vol = float(np.dot(f, V))
-        err = abs(vol - injected) / injected
-        res.max_mass_error = max(res.max_mass_error, err)
-        res.time_s.append(t - dt)
         res.gate_pressure_Pa.append(p_gate)
-        res.flow_rate.append(total)
-        res.injected.append(injected)
-        res.filled.append(vol)
         bar.update(min(vol / V.sum() * 100, 100.0) - bar.n)   # round-off would overshoot 100 %
     bar.close()
     if state is not None:

@@ -207,19 +207,10 @@ def stokes_fill(cav, viscosity, *, flow_rate, settings=StokesSettings(), callbac
                                 layers=lambda fields=fields: fields, velocity_dofs=sol.u)
                 res.kinematics_time_s += time.perf_counter() - tk
                 callback(step)
-            f, theta = fr.advance(f, V, Q, dt, geo.W, active)
-            new = ~np.isnan(theta)
-            fill_time[new] = time_s + theta[new] * dt
-            injected += flow_rate * dt
-            time_s += dt
+            f, time_s, injected, vol = fr.fill_step(f, V, Q, dt, geo.W, active, t=time_s, inflow=flow_rate,
+                                                    injected=injected, fill_time=fill_time, res=res)
             k += 1
-            vol = float(np.dot(f, V))
-            res.max_mass_error = max(res.max_mass_error, abs(vol - injected) / injected)
-            res.time_s.append(time_s - dt)
             res.gate_pressure_Pa.append(p_gate)
-            res.flow_rate.append(flow_rate)
-            res.injected.append(injected)
-            res.filled.append(vol)
             bar.update(min(vol / V_total * 100, 100.0) - bar.n)
     bar.close()
     res.n_steps, res.fill, res.fill_time = k, f, fill_time

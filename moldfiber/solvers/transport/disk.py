@@ -1,7 +1,7 @@
 """Center-gated disk: analytic Hele-Shaw kinematics and the exact orientation reference.
 
 Newtonian, isothermal, gate radius ``r0``, half-gap ``b``, flow rate ``Q``
-(DESIGN.md section 6): ``v_r = 3Q/(8 pi r b) (1 - (z/b)^2)``,
+``v_r = 3Q/(8 pi r b) (1 - (z/b)^2)``,
 ``L_rr = -v_r/r``, ``L_tt = v_r/r``, ``L_rz = dv_r/dz``. Along a layer
 ``dA/dr = f(A, L)/v_r`` (polar frame), independent of Q: integrated at
 tight tolerance it is an exact reference for the transport solver.
@@ -115,7 +115,10 @@ def run_disk_transport(*, r0=2e-3, R=45e-3, b=1e-3, Q=1e-5, n_r=80, n_theta=6, a
     from moldfiber.solvers.transport.orientation import OrientationTransport
     from moldfiber.solvers.transport.settings import TransportSettings
 
-    params = {"material": "pbt_gf30"} if params is None and model == "flow_dependent" else (params or {})
+    if params is None and model == "flow_dependent":
+        raise ValueError("run_disk_transport: the flow-dependent model needs params (its shear and elongation "
+                         "sets, e.g. moldfiber.io.materials.orientation_sets('pbt_gf30'))")
+    params = params or {}
     pts, tri, gate = annulus_sector_mesh(r0, R, n_r=n_r, n_theta=n_theta, angle=angle, grading=grading)
     zk = gap_layers(n_layers) * b
     x, y = pts[:, 0:1], pts[:, 1:2]
