@@ -38,7 +38,6 @@ extensions = [
     "numpydoc",
     "myst_parser",
     "casefile",
-    "docstring_warnings",  # docstring warnings of the API reference do not fail the build
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -47,13 +46,14 @@ myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
 
 # --- API reference from docstrings ---------------------------------------------------------
-# Docstrings of code under active development must not break the build: numpydoc validation off,
-# no class-member tables, autodoc's import failures are not errors, and the docstring_warnings
-# extension drops warnings located in docstrings. The hand-written pages are held to -W in full.
+# numpydoc validation off and no class-member tables; every other warning, docstrings included,
+# fails the -W build.
 numpydoc_validation_checks = set()
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
+# every key of every case-file table must carry a `#:` field doc (name, unit): a missing one fails the build
+casefile_strict = True
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"

@@ -388,7 +388,10 @@ def page(spec, strict=False, warn=_warn_default):
                 continue
             rows.append((f"``{f.name}``", type_name(hints.get(f.name)), default_of(f),
                          rst_safe(docs.get(f.name, ""))))
-        lines += _list_table(rows, ("key", "type", "default", "description (unit)"))
+        if rows:
+            lines += _list_table(rows, ("key", "type", "default", "description (unit)"))
+        else:
+            lines += ["No keys of its own: its sub-tables follow.", ""]
         lines += [f"Dataclass: :class:`{cls.__module__}.{cls.__qualname__}`.", ""]
     return "\n".join(lines) + "\n"
 

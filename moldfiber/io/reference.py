@@ -40,7 +40,7 @@ COMPONENTS = tuple(n.lower() for n in FILE_NAMES)
 EIGENVALUES = ("lambda1", "lambda2", "lambda3")
 POSITIONS = ("z_over_h", "z_mm")
 COLUMNS = (*POSITIONS, *COMPONENTS, *EIGENVALUES)
-#: Tolerance on |tr A - 1| (and on components vs eigenvalue columns). µCT evaluations are
+#: Tolerance on ``|tr A - 1|`` (and on components vs eigenvalue columns). µCT evaluations are
 #: usually reported with two decimals: three values rounded to +-0.005 each can sum to
 #: 1 +- 0.015, so 0.02 accepts rounded data and still catches a missing or wrong column.
 TRACE_TOL = 0.02

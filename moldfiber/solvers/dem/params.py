@@ -44,27 +44,23 @@ def _positive(name, value, *, allow_zero=False):
 
 @dataclass(frozen=True, kw_only=True)
 class FiberSpec:
-    """Geometry of the (identical) fibers.
+    """Geometry of the (identical) fibers."""
 
-    Attributes
-    ----------
-    length : fiber length l, m.
-    diameter : fiber diameter d, m.
-    aspect_model : name in :data:`ASPECT_MODELS` giving the effective aspect
-        ratio r_e used for the Jeffery shape factor ``xi = (r_e^2 - 1)/(r_e^2 + 1)``.
-        Default ``"cox"``: a cylinder rotates like an ellipsoid of r_e = 1.24 r / sqrt(ln r).
-    n_segments : segments per fiber (1: a rigid fiber). Several segments make a chain
-        joined by ball-and-socket joints with a bending stiffness (seed eqs. 33-35,
-        :mod:`moldfiber.solvers.dem.chains`); each segment must be longer than 2 d.
-    youngs_modulus : Young's modulus E of the fiber, Pa, required for chains: the joints
-        carry the bending moment ``M = (E I / l_s) theta`` (I = pi d^4/64, l_s = l/n_segments,
-        theta the angle between neighbouring segments).
-    """
-
+    #: Fiber length l, m.
     length: float = 2.5e-4
+    #: Fiber diameter d, m.
     diameter: float = 1.0e-5
+    #: Name in :data:`ASPECT_MODELS` giving the effective aspect ratio r_e of the Jeffery shape
+    #: factor ``xi = (r_e^2 - 1)/(r_e^2 + 1)``; ``"cox"``: a cylinder rotates like an ellipsoid
+    #: of r_e = 1.24 r / sqrt(ln r).
     aspect_model: str = "cox"
+    #: Segments per fiber, - (1: a rigid fiber). Several segments make a chain joined by
+    #: ball-and-socket joints with a bending stiffness (seed eqs. 33-35,
+    #: :mod:`moldfiber.solvers.dem.chains`); each segment must be longer than 2 d.
     n_segments: int = 1
+    #: Young's modulus E of the fiber, Pa, required for chains: the joints carry the bending
+    #: moment ``M = (E I / l_s) theta`` (I = pi d^4/64, l_s = l/n_segments, theta the angle
+    #: between neighbouring segments).
     youngs_modulus: float | None = None
 
     def __post_init__(self):
@@ -134,42 +130,32 @@ class InteractionParams:
       friction weight rises linearly from 0 at ``h = delta_sur`` to 1 at ``h = -delta_sur``.
     * ``h < -delta_sur`` (mechanical contact): spring plus full Coulomb friction
       ``|F_t| <= friction * F_n`` (stick regularised by a tangential resistance).
-
-    Attributes
-    ----------
-    delta_lub : lubrication cut-off gap, m (default 0.5 d when None).
-    delta_sur : surface roughness, m (default 0.01 d when None).
-    friction : fiber-fiber Coulomb coefficient, - (0.3).
-    wall_friction : fiber-wall Coulomb coefficient, - (0: the seed's frictionless walls).
-    contact_stiffness : k_n, N/m; None: ``8000 (l/d) mu l rate``, so that typical
-        hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.00013 d. (It was
-        100, then 400, then 4000: the aligned Table 6 network at Hencky strain 2 carries several
-        times the typical force and compressed contacts to -0.06 d at 100; a random packing at
-        18.2 % (``generate_rve(method="grow")``, 3337 fibers, to strain 0.5) compressed them to
-        -0.024 d at 400 and not at all at 4000, in the same run time. With the implicit films
-        (larger steps) 4000 let a 6674-fiber random RVE reach -0.039 d by strain 1.5 (brute force
-        over all pairs at every step, ``python benchmarks/dem_overlaps.py --method grow --height
-        2.4e-3 --min-gap 0.1 --strain 1.5``) and the Table 6 run -0.054 d at half the default step;
-        8000 keeps that 6674-fiber run above -0.0003 d at 3 % more run time.)
-    stick_resistance : tangential resistance while sticking, N s/m; None: 100 x the
-        perpendicular drag coefficient of one fiber.
-    min_sin_angle : floor of sin(theta) for near-parallel pairs, - (0.1); pairs below it get
-        contacts at both ends of their overlap and a weighted one at their closest points
-        (:func:`~moldfiber.solvers.dem.contacts.pair_contacts`).
-    skin : Verlet skin, m (default 2 d when None): pairs are searched within
-        ``delta_lub + skin`` and the list is rebuilt when a bound on the relative motion
-        of two listed segments exceeds the skin (at strain 0.01 per step: every ~3 steps).
-    enabled : False switches all fiber-fiber and fiber-wall forces off (dilute tests).
     """
 
+    #: Lubrication cut-off gap, m (None: 0.5 d).
     delta_lub: float | None = None
+    #: Surface roughness, m (None: 0.01 d).
     delta_sur: float | None = None
+    #: Fiber-fiber Coulomb coefficient, -.
     friction: float = 0.3
+    #: Fiber-wall Coulomb coefficient, - (0: the seed's frictionless walls).
     wall_friction: float = 0.0
+    #: Normal contact stiffness k_n, N/m; None: ``8000 (l/d) mu l rate``, so that typical
+    #: hydrodynamic forces ``mu l^2 rate`` compress a contact by about 0.00013 d, and dense aligned
+    #: or random networks stay free of overlaps deeper than a small fraction of d
+    #: (``benchmarks/dem_overlaps.py`` checks it by brute force over all pairs).
     contact_stiffness: float | None = None
+    #: Tangential resistance while sticking, N s/m; None: 100 x the perpendicular drag
+    #: coefficient of one fiber.
     stick_resistance: float | None = None
+    #: Floor of sin(theta) for near-parallel pairs, -; pairs below it get contacts at both ends of
+    #: their overlap and a weighted one at their closest points
+    #: (:func:`~moldfiber.solvers.dem.contacts.pair_contacts`).
     min_sin_angle: float = 0.1
+    #: Verlet skin, m (None: 2 d): pairs are searched within ``delta_lub + skin`` and the list is
+    #: rebuilt when a bound on the relative motion of two listed segments exceeds the skin.
     skin: float | None = None
+    #: False switches all fiber-fiber and fiber-wall forces off (dilute tests).
     enabled: bool = True
 
     def __post_init__(self):

@@ -125,7 +125,7 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
 
     Returns
     -------
-    RVE (``stats``: L-BFGS iterations, pair searches, stages, final |A - A_target|).
+    RVE (``stats``: L-BFGS iterations, pair searches, stages, final ``|A - A_target|``).
 
     Raises
     ------

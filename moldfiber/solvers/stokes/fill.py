@@ -14,12 +14,12 @@ Two ways to treat the unfilled part (``StokesSettings.domain``):
   all their vertices are full, free-slip (penalty on ``u.n``) before.
 * ``"cavity"`` (section default): the whole cavity is solved every step; melt and air are one generalized-Newtonian
   fluid whose viscosity at a quadrature point is ``eta_melt(gamma_dot) (phi + (1 - phi) r)``,
-``phi`` the P1 interpolant of the nodal fill fraction and ``r`` the air/melt
-viscosity ratio (``StokesSettings.air_ratio``). The air leaves the cavity through
-the walls the melt has not reached: a wall facet is no-slip once all its
-vertices are full, before that it is traction-free (the air at ``p = 0``, as the
-Hele-Shaw front has it); ``vent`` facets stay open. The gate is a set inflow
-velocity (plug profile, zero on the gate's rim).
+  ``phi`` the P1 interpolant of the nodal fill fraction and ``r`` the air/melt
+  viscosity ratio (``StokesSettings.air_ratio``). The air leaves the cavity through
+  the walls the melt has not reached: a wall facet is no-slip once all its
+  vertices are full, before that it is traction-free (the air at ``p = 0``, as the
+  Hele-Shaw front has it); ``vent`` facets stay open. The gate is a set inflow
+  velocity (plug profile, zero on the gate's rim).
 
 The fill fraction is carried by the flow with the control-volume donor-acceptor
 scheme of the Hele-Shaw solver (:mod:`moldfiber.solvers.hele_shaw.front`): the Taylor-Hood

@@ -18,7 +18,7 @@ lumped source gave 0.044 / 0.025 / 0.014.
 
 The system is solved by nonlinear Gauss-Seidel in the streamwise order
 (upstream nodes first, by descending pressure). Node ``i`` with its
-neighbours frozen is one backward-Euler step of its own kinetics,
+neighbours frozen is one backward-Euler step of its own kinetics::
 
     A_i - h_i f(A_i) = B_i,   h_i = W_ii / (M_i/dt + C_ii) <= min(dt, ~h_e/|u|),
 

@@ -39,7 +39,7 @@ def disk_kinematics(x, y, z, *, Q, b):
 
 def disk_reference(r_eval, z, *, r0, b, A_in=None, model, closure="ibof", rtol=1e-11, atol=1e-13,
                    **params):
-    """Exact A (len(r_eval), 3, 3) in the polar frame along the layer at height z (|z| < b).
+    """Exact A (len(r_eval), 3, 3) in the polar frame along the layer at height z (``|z| < b``).
 
     Integrates ``dA/dr = f(A, L)/v_r`` from ``r0`` (A = ``A_in``, default I/3)
     with scipy's DOP853 at tight tolerance; ``r_eval`` in m, increasing, >= r0.
