@@ -85,14 +85,17 @@ class DemFlow:
     v_wall_min: float | None = None
 
 
+_OUT = OutputControl()   # the one source of the output defaults
+
+
 @dataclass(frozen=True, kw_only=True)
 class DemOutput:
     """``[output]``: what the virtual test writes."""
 
-    #: Output times (-) over the run.
-    n_out: int = 41
+    #: Output times (-) over the run, including 0 and the end.
+    n_out: int = _OUT.n_out
     #: Layers (-) in y of the layered orientation.
-    n_layers: int = 5
+    n_layers: int = _OUT.n_layers
     #: Write the fibers every k-th output (-); 0: the first and the last.
     vtk_every: int = 0
 
