@@ -97,7 +97,7 @@ def _validation():
     marker = DOCS / "_generated" / "validation" / "index.md"
     if marker.exists() and os.environ.get("MOLDFIBER_DOCS_VALIDATION", "") in ("", "0"):
         return
-    subprocess.run([sys.executable, str(DOCS / "validation" / "generate.py")], check=True, cwd=ROOT)
+    subprocess.run([sys.executable, str(DOCS / "validation" / "generate.py"), "--strict"], check=True, cwd=ROOT)
 
 
 _api_page()

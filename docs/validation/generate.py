@@ -178,10 +178,12 @@ Set-up: `tests/test_filling_disk.py` (`run_disk`, `history_errors`).
 
 def check_disk_transport():
     """Orientation transport on the disk against the exact ODE dA/dr = f(A, L)/v_r along each layer."""
+    from moldfiber.io.materials import orientation_sets
     from moldfiber.solvers.transport.disk import eigenvalue_rmsd, run_disk_transport
 
     rings = (20, 40, 80)
-    res = {n: run_disk_transport(n_r=n) for n in rings}
+    sets = orientation_sets("pbt_gf30")
+    res = {n: run_disk_transport(n_r=n, params=sets) for n in rings}
     fig, (ax_z, ax_c) = _figure()
     r80 = res[80]
     p = int(np.argmin(np.abs(r80["r_probe"] / 1e-3 - 20)))
@@ -277,6 +279,7 @@ Largest difference of A(t) over the curve: {ierr:.1e}.
 def check_jeffery():
     """An isolated DEM fiber in shear against Jeffery's period and orbit."""
     from moldfiber.solvers.dem import FiberSpec, InteractionParams, StepControl, Unbounded, simulate
+    from moldfiber.solvers.dem.simulate import OutputControl
     from moldfiber.solvers.dem.jeffery import jeffery_period, shear_orbit
 
     tj = test_module("test_micro_jeffery")
@@ -289,8 +292,8 @@ def check_jeffery():
         T = jeffery_period(G, re)
         p0 = np.array([[0.0, 0.8, 0.6]])
         res = simulate([[0.0, 0.0, 0.0]], p0, fiber=fiber, flow=Unbounded(L=tj._shear(G)), viscosity=10.0,
-                       t_end=2.2 * T, n_out=4001, interactions=InteractionParams(enabled=False),
-                       snapshot_every=1, control=StepControl(max_strain=0.05))
+                       t_end=2.2 * T, output=OutputControl(n_out=4001, snapshot_every=1),
+                       interactions=InteractionParams(enabled=False), control=StepControl(max_strain=0.05))
         t = np.array([s[0] for s in res.snapshots])
         P = np.array([s[2][0] for s in res.snapshots])
         T_sim = 2.0 * np.mean(np.diff(tj._crossings(t, P[:, 1])))
@@ -324,12 +327,14 @@ def check_calibration():
     tc = test_module("test_calibrate")
     cf = conftest()
     from moldfiber.solvers.calibrate import fit_model
+    from moldfiber.solvers.calibrate.fit import FitSettings
     from moldfiber.solvers.ode import integrate_history
 
     rng = np.random.default_rng(cf.SEED)
     true = {"CI": 0.006, "kappa": 0.5}
     curves = [tc.synthetic("rsc", true, noise=0.005, rng=rng, name=f"seed{k}") for k in range(3)]
-    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)}, seed=1)
+    r = fit_model(curves, "rsc", {"CI": (1e-4, 0.1), "kappa": (0.05, 1.0)},
+                  settings=FitSettings(seed=1))
     rows = []
     for p, v in true.items():
         u = r.uncertainty[p]
