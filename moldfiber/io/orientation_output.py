@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.physics.tensors import COMPONENT_INDEX, FILE_NAMES, FILE_ORDER, PARAVIEW_ORDER, eigh_sym, pack_sym
+from moldfiber.io.run_files import atomic_target, atomic_write_text
 from moldfiber.io.vtk import PvdSeries, write_unstructured
 
 __all__ = ["SYM6_ORDER", "PROFILE_COLUMNS", "extrude_layers", "orientation_point_data",
@@ -267,10 +268,11 @@ def _plot_profile(path, table, title):
     ax1.set_ylabel("diagonal components of A")
     ax2.set_ylabel("eigenvalues of A")
     fig.suptitle(title)
-    fig.savefig(path, dpi=100)
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=100)
 
 
-def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time=None, extra=None):
+def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time=None, extra=None, filled=None):
     """Write ``profile_<name>.csv`` and ``profile_<name>.png`` for each probe node.
 
     Parameters
@@ -291,6 +293,9 @@ def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time
         Time of the frame, s.
     extra : dict of str -> str or float, optional
         Further ``# key: value`` header lines (e.g. case, model).
+    filled : dict of str -> bool, optional
+        Probe name -> whether the melt reached it; written as ``# filled: true`` or ``false`` (a
+        probe left out is not marked; readers take an unmarked profile as filled).
 
     Returns
     -------
@@ -300,7 +305,7 @@ def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time
     Notes
     -----
     The CSV: ``# key: value`` comment lines (``probe``, ``node``, ``xy_m``, ``frame``, ``time_s``,
-    extra keys, ``columns``), then the header row ``z_over_h,a11,...,lambda3`` (:data:`PROFILE_COLUMNS`)
+    ``filled``, extra keys, ``columns``), then the header row ``z_over_h,a11,...,lambda3`` (:data:`PROFILE_COLUMNS`)
     and one row per layer, bottom to top, 10 significant digits. Read with :func:`read_profile`.
     """
     z = _check_zeta(zeta)
@@ -328,6 +333,8 @@ def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time
         head["frame"] = frame
         if time is not None:
             head["time_s"] = f"{float(time):.9g}"
+        if filled is not None and name in filled:
+            head["filled"] = "true" if filled[name] else "false"
         head.update(extra or {})
         head["columns"] = ("z_over_h = z/h in (-0.5, 0.5), 0 = midplane, h = local thickness; "
                            "a11..a23 = orientation tensor A (x, y midplane, z through the thickness); "
@@ -337,7 +344,7 @@ def write_profiles(out_dir, probes, zeta, A, *, points=None, frame="final", time
         rows = np.column_stack([table[c] for c in PROFILE_COLUMNS])
         lines += [",".join(f"{x:.10g}" for x in row) for row in rows]
         csv, png = out_dir / f"profile_{name}.csv", out_dir / f"profile_{name}.png"
-        csv.write_text("\n".join(lines) + "\n")
+        atomic_write_text(csv, "\n".join(lines) + "\n")
         _plot_profile(png, table, f"{name} (node {int(node)})")
         written[name] = (csv, png)
     return written

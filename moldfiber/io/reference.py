@@ -17,6 +17,9 @@ File format (one file per position)::
   the three eigenvalues ``lambda1,lambda2,lambda3`` (any order in the file;
   sorted descending on read). With only components the eigenvalues are
   computed; with both they must agree within :data:`TRACE_TOL`.
+* ``# filled: false`` marks a simulated profile at a probe the melt never
+  reached (:attr:`OrientationProfile.filled`); files without the line count
+  as filled.
 * Columns may come in any order; names are case-insensitive.
 
 A reference may also be a folder of ``<position>.csv`` files
@@ -30,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from moldfiber.io.run_files import atomic_write_text
 from moldfiber.physics.tensors import FILE_NAMES, FILE_ORDER, pack_sym, unpack_sym
 
 __all__ = ["OrientationProfile", "read_orientation_profile", "read_reference", "write_orientation_profile",
@@ -72,6 +76,11 @@ class OrientationProfile:
     components: np.ndarray | None
     metadata: dict
     path: Path
+
+    @property
+    def filled(self) -> bool:
+        """False for a simulated profile at a probe the melt never reached (``# filled: false``)."""
+        return self.metadata.get("filled", "true").strip().lower() not in ("false", "no", "0")
 
     @property
     def position(self) -> str:
@@ -345,5 +354,5 @@ def write_orientation_profile(path, z_over_h, *, components=None, eigenvalues=No
     head = "".join(f"# {k}: {v}\n" for k, v in (metadata or {}).items())
     body = "\n".join(",".join(f"{x:.10g}" for x in row) for row in np.hstack(cols))
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(head + ",".join(names) + "\n" + body + "\n", encoding="utf-8")
+    atomic_write_text(path, head + ",".join(names) + "\n" + body + "\n")
     return path

@@ -18,6 +18,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from moldfiber.io.run_files import atomic_write_text
+
 __all__ = ["write_vtu", "write_unstructured", "PvdSeries", "VTK_CELL_TYPES"]
 
 #: VTK cell type ids of the cells written here, and their node counts
@@ -116,7 +118,7 @@ def write_unstructured(path, points, cells, *, point_data=None, cell_data=None):
             parts += [_data_array(n.split(":", 1)[1], a, enc[n]) for n, a in mine]
             parts.append(f"</{tag}>\n")
     parts.append("</Piece>\n</UnstructuredGrid>\n</VTKFile>\n")
-    Path(path).write_text("".join(parts))
+    atomic_write_text(path, "".join(parts))   # never a truncated frame under its name
 
 
 def write_vtu(path, points, triangles, *, point_data=None, cell_data=None):
@@ -168,4 +170,4 @@ class PvdSeries:
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
         lines += [f'    <DataSet timestep="{t:.9g}" group="" part="0" file={quoteattr(f)}/>' for t, f in self.frames]
         lines += ["  </Collection>", "</VTKFile>", ""]
-        self.path.write_text("\n".join(lines))
+        atomic_write_text(self.path, "\n".join(lines))

@@ -14,8 +14,10 @@ does not use.
 ``run_case(case_path, out_dir)`` runs the case into ``out_dir`` and writes
 ``summary.json`` (the keys of :mod:`moldfiber.pipeline.summary`), the VTK
 series of the fill and the solver's other outputs, and a ``run.json`` marker
-(:mod:`moldfiber.pipeline.run_folder`): a folder that holds another run is
-refused unless ``overwrite`` is given.
+(:mod:`moldfiber.pipeline.run_folder`): a folder that another run is writing
+is refused, and so is one that holds the files of another run unless
+``overwrite`` is given; ``status`` in ``run.json`` and ``summary.json`` says
+``running`` until the run ends ``complete`` or ``failed``.
 """
 
 import dataclasses
@@ -89,11 +91,9 @@ def run_case(case_path, out_dir, *, progress=True, on_step=(), overwrite=False) 
     case = case_path if isinstance(case_path, Case) else load_case(case_path)
     solver = _check(case)
     out = Path(out_dir)
-    before = run_folder.prepare(out, case.path, version=__version__, overwrite=overwrite)
-    try:
-        summary = solver.run(case, out, progress=progress, on_step=on_step).write(out)
-    except BaseException:
-        run_folder.abandon(out, before)
-        raise
-    run_folder.finish(out, case.path, before, version=__version__)
+    run = run_folder.prepare(out, case.path, version=__version__, overwrite=overwrite, summary=True)
+    with run.guard():
+        result = solver.run(case, out, progress=progress, on_step=on_step)
+        result.status = "complete"
+        summary = result.write(out)   # the last result file; then the marker says complete
     return summary

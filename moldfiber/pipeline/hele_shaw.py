@@ -5,7 +5,9 @@ Writes into the output folder ``summary.json``, the fill series ``fill.pvd`` +
 ``fill_NNNN.vtu`` (point fields of :func:`moldfiber.io.fill_output.hele_shaw_frame`,
 and in the final frame ``meeting_angle`` (deg, -1 where no fronts meet) and
 ``weld_line``) and with ``[orientation]`` the layered orientation series, its
-final state, the map and the profiles at the probes. Its summary sub-tables:
+final state, the map and the profiles at the probes (a probe the melt never
+reached: ``filled: false`` in its summary entry and ``# filled: false`` in its
+profile CSV). Its summary sub-tables:
 ``hele_shaw``, ``weld_lines`` and, thermal cases, ``thermal`` (the energy
 balance of the fill and packing, J, relative to the mold temperature; per probe
 the layer temperatures and the frozen share of the gap at the end) and
@@ -59,7 +61,7 @@ def _weld_summary(meeting, weld):
                     "meld line above; VTK fields meeting_angle (-1: no meeting) and weld_line"}
 
 
-def _finish_orientation(run, out, probes, cavity, weld_fields, stage="end of fill"):
+def _finish_orientation(run, out, probes, cavity, weld_fields, stage, filled):
     from moldfiber.io.orientation_output import write_profiles
     from moldfiber.post.orientation_plots import plot_orientation_map
 
@@ -70,7 +72,7 @@ def _finish_orientation(run, out, probes, cavity, weld_fields, stage="end of fil
     t_last = run.last.time + run.last.dt if run.last is not None else 0.0
     writer.series.frames.append((t_last, final.name))   # the final state closes the series
     writer.series.write()
-    paths = write_profiles(out, probes, zeta, A, points=cavity.mesh.p.T, frame=stage, time=t_last)
+    paths = write_profiles(out, probes, zeta, A, points=cavity.mesh.p.T, frame=stage, time=t_last, filled=filled)
     omap = plot_orientation_map(out / "orientation_map.png", cavity.mesh.p.T, cavity.mesh.t.T, A, zeta,
                                 title=f"{run.summary_model()} at the {stage}",
                                 weld=weld_fields["weld_line"] > 0)
@@ -135,8 +137,13 @@ class HeleShaw(Solver):
         if nf > 0 and last is not None:   # the final frame: final fill and fill time, fields of the last step
             frames.write(last.time + last.dt, last, res.fill_time, fill=res.fill, **weld_fields)
         stage = "end of packing" if res.packing is not None else "end of fill"
-        orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields, stage) if orient else
+        # a probe the melt never reached (short shot) holds the inlet orientation, not a result
+        filled = {name: bool(np.isfinite(res.fill_time[node])) for name, node in probes.items()}
+        orientation = (_finish_orientation(orient, out, probes, cavity, weld_fields, stage, filled) if orient else
                        "not computed: the case has no [orientation] table")
+        probe_summary = sampler.summary()
+        for name, entry in probe_summary.items():
+            entry["filled"] = filled[name]
         extras = {
             "hele_shaw": {"flow_rate_m3s": res.flow_rate, "unfilled_regions": res.unfilled_regions,
                           "solve_time_s": res.solve_time_s, "kinematics_time_s": res.kinematics_time_s},
@@ -147,7 +154,7 @@ class HeleShaw(Solver):
             time_s=res.time_s, gate_pressure_Pa=res.gate_pressure_Pa, max_pressure_Pa=res.max_pressure_Pa,
             filled_fraction=res.filled_fraction, short_shot=res.short_shot, n_nodes=cavity.n_nodes,
             n_elements=int(cavity.mesh.t.shape[1]), n_layers=nm.layers, n_steps=res.n_steps, n_solves=res.n_solves,
-            max_mass_error=res.max_mass_error, probes=sampler.summary(), orientation=orientation,
+            max_mass_error=res.max_mass_error, probes=probe_summary, orientation=orientation,
             vtk=str(out / "fill.pvd"), extras=extras)
         if thermal is not None:
             from moldfiber.post.thermal_plots import plot_thermal

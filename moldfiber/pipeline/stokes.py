@@ -139,14 +139,17 @@ class Stokes(Solver):
             png = plot_profile(out / f"mz_{name}.png", zc, {"Mz (clipped at 0.5)": mz, "Mz": mz_raw},
                                xlabel="Mz when the node first fills",
                                title=f"{case.path.stem}: {name}, Mz through the thickness")
-            entry = {"node": int(node), "fill_time_s": float(res.fill_time[node]), "z_over_h": zc.tolist(),
+            filled = bool(np.isfinite(res.fill_time[node]))   # unfilled: the inlet orientation, not a result
+            entry = {"node": int(node), "fill_time_s": float(res.fill_time[node]), "filled": filled,
+                     "z_over_h": zc.tolist(),
                      "mz": mz.tolist(), "mz_unclipped": mz_raw.tolist(), "mz_png": str(png)}
             if ori is not None:
                 _, A = through_thickness(cav, ori.A, x0, half_width=2.0 * size, bins=10)
                 ok = np.all(np.isfinite(A), axis=(1, 2))  # bins without a node are left out
                 csv = write_orientation_profile(out / f"orientation_{name}.csv", zc[ok], components=A[ok],
                                                 metadata={"position": name, "frame": "end of fill",
-                                                          "solver": self.name})
+                                                          "solver": self.name,
+                                                          "filled": "true" if filled else "false"})
                 png_a = plot_profile(out / f"orientation_{name}.png", zc,
                                      {"A11": A[:, 0, 0], "A22": A[:, 1, 1], "A33": A[:, 2, 2]},
                                      xlabel="A_ii at the end of fill", title=f"{case.path.stem}: {name}")

@@ -9,7 +9,7 @@ mesh), ``n_steps``, ``n_solves`` (flow solves), ``max_mass_error``
 (relative), ``probes``, ``orientation`` (a table, or a string saying why it was
 not computed), ``vtk`` (the fill series), ``wall_time_s`` and ``time_split_s``
 (``flow``, ``kinematics``, ``orientation``, ``total`` and what else the
-solver measures, s). A solver's own results sit in named sub-tables:
+solver measures, s), ``status`` (``complete``). A solver's own results sit in named sub-tables:
 ``hele_shaw`` (``flow_rate_m3s`` per step, ``unfilled_regions``,
 ``solve_time_s``, ``kinematics_time_s``), ``stokes`` (``flow_rate`` and its
 unit, ``unknowns``, ``linear_iterations``, ``max_linear_residual``,
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.io.jsonable import to_jsonable
+from moldfiber.io.run_files import atomic_write_text
 
 __all__ = ["Summary", "digest"]
 
@@ -76,6 +77,9 @@ class Summary:
     time_split_s: dict = field(default_factory=dict)
     #: Named sub-tables: solver-specific results (``hele_shaw``, ``stokes``, ``weld_lines``, ...).
     extras: dict = field(default_factory=dict)
+    #: ``complete`` in the summary of a finished run; a run folder's ``summary.json`` says ``running``
+    #: while the run goes on (and after it was killed) and ``failed`` (with ``error``) after an error.
+    status: str = "complete"
 
     def to_dict(self) -> dict:
         """The ``summary.json`` mapping: the common keys, then the sub-tables."""
@@ -89,7 +93,7 @@ class Summary:
     def write(self, out) -> dict:
         """Write ``out/summary.json``; return its mapping."""
         d = self.to_dict()
-        (Path(out) / "summary.json").write_text(json.dumps(to_jsonable(d), indent=1))
+        atomic_write_text(Path(out) / "summary.json", json.dumps(to_jsonable(d), indent=1))
         return d
 
 
@@ -103,6 +107,10 @@ def digest(s, out) -> str:
     lines = [f"{s['solver']}: {fill} ({100 * s['filled_fraction']:.1f} %), max gate pressure "
              f"{s['max_pressure_Pa'] / 1e6:.2f} MPa, {size}, {s['n_steps']} steps, {s['n_solves']} solves, "
              f"mass error {s['max_mass_error']:.1e}"]
+    unreached = [k for k, p in s["probes"].items() if p.get("filled") is False]
+    if unreached:
+        lines.append(f"probes the melt never reached: {', '.join(unreached)} (marked filled: false; "
+                     "moldfiber compare refuses their profiles)")
     hs = s.get("hele_shaw") or {}
     if hs.get("unfilled_regions"):
         lines.append(f"unfilled regions: {', '.join(hs['unfilled_regions'])}")

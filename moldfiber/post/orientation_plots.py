@@ -7,6 +7,7 @@ the wall and the core layer.
 
 import numpy as np
 
+from moldfiber.io.run_files import atomic_target
 from moldfiber.physics.tensors import eigh_sym
 
 __all__ = ["plot_orientation_map"]
@@ -52,5 +53,6 @@ def plot_orientation_map(path, points, triangles, A, zeta, *, layers=None, title
         fig.colorbar(c, ax=ax, shrink=0.8, label="lambda1 - lambda2 (white: principal direction)")
     if title:
         fig.suptitle(title)
-    fig.savefig(path, dpi=90, bbox_inches="tight")
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=90, bbox_inches="tight")
     return path

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from moldfiber.io.run_files import atomic_target
+
 __all__ = ["plot_profile"]
 
 
@@ -25,5 +27,6 @@ def plot_profile(path, z, series, *, xlabel, title):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     return path

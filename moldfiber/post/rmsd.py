@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.io.reference import read_orientation_profile, read_reference
+from moldfiber.io.run_files import require_complete
 
 logger = logging.getLogger(__name__)
 
@@ -97,10 +98,17 @@ def compare_results(result_dir, reference) -> dict:
         ``"mean"``: the arithmetic mean over positions, as the seed's
         "averaged" rows (Table 8: MRD in the housing, 0.14, 0.06, 0.04 ->
         0.08, the arithmetic mean; an RMS over positions would give 0.09).
+
+    Raises
+    ------
+    ValueError
+        If the folder's run did not end ``complete`` (``run.json``, :mod:`moldfiber.io.run_files`), or a
+        position's profile is at a probe the melt never reached (``# filled: false``).
     """
     result_dir = Path(result_dir)
     if not result_dir.is_dir():
         raise FileNotFoundError(f"result folder {result_dir} does not exist")
+    require_complete(result_dir)
     refs = _reference(reference)
     if "mean" in refs:
         raise ValueError("a reference position may not be called 'mean' (the key of the average)")
@@ -112,6 +120,10 @@ def compare_results(result_dir, reference) -> dict:
             raise ValueError(f"reference position {pos!r} ({ref.path}) has no simulated profile {f}; the run has "
                              f"{', '.join(have) if have else 'no profile_<probe>.csv files'}")
         sim = read_orientation_profile(f)
+        if not sim.filled:
+            raise ValueError(f"simulated profile {f} is at a probe the melt never reached ('# filled: false', a "
+                             f"short shot): it holds the initial orientation, not a result; leave position "
+                             f"{pos!r} out of the reference or fill the part")
         n, n_ref = points_in_range(sim, ref), len(ref.z_over_h)
         if n < n_ref:
             logger.info("%s: %d of %d reference positions lie outside the simulated z/h range and are left out",

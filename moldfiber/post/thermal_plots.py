@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from moldfiber.io.run_files import atomic_target
+
 __all__ = ["plot_thermal"]
 
 
@@ -41,5 +43,6 @@ def plot_thermal(path, summary):
         a1.set_title("packing and holding")
         a1.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_target(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     return path
