@@ -19,7 +19,7 @@ def _demo(args) -> int:
 def _dem(args) -> int:
     from moldfiber.pipeline.dem import run_virtual_test
 
-    r = run_virtual_test(args.case, args.out)
+    r = run_virtual_test(args.case, args.out, overwrite=args.overwrite)
     st = r.stats
     print(f"{st.get('n_fibers', r.x.shape[0])} fibers, volume fraction {st.get('volume_fraction', float('nan')):.3f}, "
           f"{st.get('steps', 0)} steps, strain {r.strain[-1]:.3g}, {st.get('t_run', float('nan')):.1f} s; "
@@ -30,7 +30,7 @@ def _dem(args) -> int:
 def _workflow(args) -> int:
     from moldfiber.pipeline.workflow import run_workflow
 
-    s = run_workflow(args.file, args.out, progress=not args.no_progress)
+    s = run_workflow(args.file, args.out, progress=not args.no_progress, overwrite=args.overwrite)
     st = s["stages"]
     for kind in ("shear", "elongation"):
         d = st[f"dem_{kind}"]
@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("case", help="case TOML file")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace the results of an earlier run in the output folder")
+                   help="replace an earlier run in the output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
@@ -127,11 +127,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("dem", help="DEM virtual shear or elongation test of a fiber RVE (cases/dem/*.toml)")
     p.add_argument("case", help="DEM case TOML file")
     p.add_argument("--out", required=True, help="output folder (A(t) CSV and plots, fibers as VTK)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     p.set_defaults(func=_dem)
 
     p = sub.add_parser("workflow", help="the whole chain: DEM virtual tests, fitted sets, the part simulation")
     p.add_argument("file", help="workflow TOML file (cases/workflow/)")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_workflow)
 

@@ -216,3 +216,44 @@ def test_a_probe_the_melt_never_reached_is_marked_and_compare_refuses_it(tmp_pat
 def test_profiles_without_a_filled_line_still_read_as_filled(tmp_path):
     p = write_orientation_profile(tmp_path / "old.csv", [-0.4, 0.4], eigenvalues=[[0.6, 0.3, 0.1]] * 2)
     assert "filled" not in p.read_text() and read_orientation_profile(p).filled
+
+
+_TINY_DEM = {
+    "fiber": {"length": 2.5e-4, "diameter": 1e-5},
+    "rve": {"size": [6e-4, 6e-4, 6e-4], "volume_fraction": 0.02, "A": np.diag([0.45, 0.1, 0.45]).tolist(), "seed": 2},
+    "flow": {"kind": "shear", "rate": 1.0, "viscosity": 100.0, "strain": 0.1},
+    "output": {"n_out": 3},
+}
+
+
+@pytest.mark.usefixtures("one_numba_thread")
+def test_a_dem_run_takes_its_folder_as_a_case_run_does(tmp_path):
+    from moldfiber.pipeline.dem import run_virtual_test
+
+    out = tmp_path / "dem"
+    run_virtual_test(_TINY_DEM, out)
+    marker = json.loads((out / "run.json").read_text())
+    assert marker["status"] == "complete" and "orientation.csv" in marker["files"]
+    with pytest.raises(ValueError, match=f"output folder {out} holds an earlier run of this DEM case"):
+        run_virtual_test(_TINY_DEM, out)
+    run_virtual_test(_TINY_DEM, out, overwrite=True)
+
+
+def _hold(out):
+    """Lock ``out`` as a live run would (this process)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "run.lock").write_text(json.dumps({"pid": os.getpid(), "host": os.uname().nodename,
+                                              "started": "2000-01-01T00:00:00+00:00"}))
+
+
+def test_calibrate_and_workflow_refuse_a_folder_another_run_holds(tmp_path):
+    from moldfiber.pipeline.calibrate import run_config
+    from moldfiber.pipeline.workflow import run_workflow
+
+    for name, call in (("calibration", lambda out: run_config(ROOT / "cases" / "calibration" / "dfs_rsc_1.toml", out)),
+                       ("workflow", lambda out: run_workflow(ROOT / "cases" / "workflow" / "plate_chain.toml", out))):
+        out = tmp_path / name
+        _hold(out)
+        with pytest.raises(ValueError, match=f"output folder {out} is in use by another run \\(pid {os.getpid()}"):
+            call(out)
+        assert (out / "run.lock").exists() and not (out / "run.json").exists()

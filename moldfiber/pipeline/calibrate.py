@@ -183,8 +183,12 @@ def load_curves(data: DataConfig, base: Path, where="data"):
     return [read_curve_csv(base / f, np.asarray(data.L, dtype=float), A0=A0) for f in data.files]
 
 
-def run_config(path, out_dir, runner=None) -> dict:
-    """Run a calibration file, write its outputs into ``out_dir``; returns the file paths and parameters."""
+def run_config(path, out_dir, runner=None, *, overwrite=False) -> dict:
+    """Run a calibration file, write its outputs into ``out_dir``; returns the file paths and parameters.
+
+    ``out_dir`` is taken as a run folder once the file is read (:mod:`moldfiber.pipeline.run_folder`:
+    a lock, ``run.json`` with the status; a folder holding another run is refused unless ``overwrite``).
+    """
     path = Path(path)
     if not path.exists():
         raise ValueError(f"calibration file {path} does not exist")
@@ -193,6 +197,15 @@ def run_config(path, out_dir, runner=None) -> dict:
         raise ValueError(f"calibration file {path}: out_dir {out_dir} is the folder of the calibration file; "
                          "outputs go to a separate folder, never into the inputs")
     cfg = load_config(path, CalibrationFile, kind="calibration file").value
+    from moldfiber.pipeline import run_folder
+    from moldfiber.version import __version__
+
+    run = run_folder.prepare(out_dir, path, version=__version__, overwrite=overwrite, kind="calibration file")
+    with run.guard():
+        return _run(path, cfg, base, out_dir, runner)
+
+
+def _run(path, cfg, base, out_dir, runner):
     if cfg.flow_dependent is not None:
         if cfg.data is not None or cfg.fit is not None:
             raise ValueError(f"calibration file {path}: a flow-dependent calibration has [flow_dependent], "

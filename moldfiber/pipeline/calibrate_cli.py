@@ -23,6 +23,7 @@ def add_calibrate_parser(sub):
                                    "writes the parameter file, a JSON report and a plot of data against fit.")
     p.add_argument("file", help="calibration TOML file")
     p.add_argument("--out", required=True, help="output folder (not the folder of the file)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     p.add_argument("--workers", type=int, default=0,
                    help="local Dask worker processes (default 0: everything in this process)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
@@ -40,7 +41,7 @@ def run_command(args) -> int:
     elif args.workers:
         runner = Runner("local", n_workers=args.workers)
     try:
-        summary = run_config(args.file, args.out, runner=runner)
+        summary = run_config(args.file, args.out, runner=runner, overwrite=args.overwrite)
     finally:
         if runner is not None:
             runner.close()

@@ -143,13 +143,24 @@ def load_case(case):
                 flow=dataclasses.asdict(c.flow), output=dataclasses.asdict(c.output), where=where)
 
 
-def run_virtual_test(case, out_dir):
+def run_virtual_test(case, out_dir, *, overwrite=False):
     """Generate the RVE, run the virtual test and write CSV, PNG and VTK outputs to ``out_dir``.
 
+    ``out_dir`` is taken as a run folder (:mod:`moldfiber.pipeline.run_folder`: a lock, ``run.json``
+    with the status; a folder holding another run is refused unless ``overwrite``).
     Returns the :class:`~moldfiber.solvers.dem.simulate.Result` (``stats`` gains run times in s)."""
+    from moldfiber.pipeline import run_folder
+    from moldfiber.version import __version__
+
     c, where = _load(case)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    source = case if isinstance(case, dict) else Path(case)
+    run = run_folder.prepare(out, source, version=__version__, overwrite=overwrite, kind="DEM case")
+    with run.guard():
+        return _run(c, where, out)
+
+
+def _run(c, where, out):
     fiber, rv, fl, o = c.fiber, c.rve, c.flow, c.output
     size = np.asarray(rv.size, float)
     t0 = time.perf_counter()

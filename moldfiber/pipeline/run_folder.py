@@ -45,10 +45,16 @@ _OWN = {MARKER, LOCK}
 
 
 def _hash(path):
+    if isinstance(path, dict):   # a case given as a mapping
+        return hashlib.sha256(json.dumps(path, sort_keys=True, default=str).encode()).hexdigest()
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except (OSError, TypeError):
         return None
+
+
+def _name(source):
+    return "case dict" if isinstance(source, dict) else str(source)
 
 
 def _now():
@@ -118,14 +124,14 @@ class Run:
 
     def _marker(self, status, **fields):
         atomic_write_text(self.out / MARKER, json.dumps(
-            {"status": status, "complete": status == "complete", "kind": self.kind, "case": str(self.source),
+            {"status": status, "complete": status == "complete", "kind": self.kind, "case": _name(self.source),
              "case_sha256": _hash(self.source), "moldfiber": self.version, "pid": self.lock["pid"],
              "host": self.lock["host"], "started": self.lock["started"], **fields}, indent=1))
 
     def _summary_stub(self, status, **fields):
         if self.summary:
             atomic_write_text(self.out / SUMMARY, json.dumps(
-                {"status": status, "case": str(self.source), "started": self.lock["started"], **fields}, indent=1))
+                {"status": status, "case": _name(self.source), "started": self.lock["started"], **fields}, indent=1))
 
     def _release(self):
         lock = self.out / LOCK
@@ -185,7 +191,7 @@ def _remove(out, names):
 
 
 def prepare(out, source, *, version, overwrite=False, kind="case", summary=False) -> Run:
-    """Take the folder ``out`` for a run of ``source`` (file path): lock, check, mark it ``running``.
+    """Take the folder ``out`` for a run of ``source`` (file path or mapping): lock, check, mark it ``running``.
 
     ``kind`` names the source in messages (``case``, ``DEM case``, ...); ``summary``: also write a
     ``summary.json`` saying ``running``. Raises ``ValueError`` naming the folder when another run

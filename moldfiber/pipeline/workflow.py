@@ -116,9 +116,25 @@ def _dem_stage(case_path, out, kind):
     return curve, info
 
 
-def run_workflow(path, out_dir, *, progress=False) -> dict:
-    """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary."""
+def run_workflow(path, out_dir, *, progress=False, overwrite=False) -> dict:
+    """Run a workflow file (module notes) into ``out_dir``; returns the ``workflow.json`` summary.
+
+    ``out_dir`` is taken as a run folder (:mod:`moldfiber.pipeline.run_folder`: a lock, ``run.json``
+    with the status; a folder holding another run is refused unless ``overwrite``), and so is each
+    stage's sub-folder.
+    """
+    from moldfiber.pipeline import run_folder
+    from moldfiber.version import __version__
+
+    path, cfg = _load(path)
+    run = run_folder.prepare(out_dir, path, version=__version__, overwrite=overwrite, kind="workflow file")
+    with run.guard():
+        return _run(path, cfg, out_dir, progress)
+
+
+def _run(path, cfg, out_dir, progress):
     from moldfiber.io.jsonable import to_jsonable
+    from moldfiber.io.run_files import atomic_write_text
     from moldfiber.post.calibration_plots import write_flow_dependent_outputs
     from moldfiber.solvers.calibrate.fit import FitSettings
     from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
@@ -126,9 +142,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     from moldfiber.pipeline.case import load_case, run_case
 
     wall0 = time.perf_counter()
-    path, cfg = _load(path)
     base, out = path.parent, Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     summary = {"workflow": str(path), "stages": {}}
     curves = {}
     for kind in ("shear", "elongation"):
@@ -163,7 +177,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
                                  "fill_time_s": s["fill_time_s"], "profiles": s["orientation"]["profiles"],
                                  "wall_time_s": time.perf_counter() - t0}
     summary["wall_time_s"] = time.perf_counter() - wall0
-    (out / "workflow.json").write_text(json.dumps(to_jsonable(summary), indent=1))
+    atomic_write_text(out / "workflow.json", json.dumps(to_jsonable(summary), indent=1))
     return summary
 
 
