@@ -145,8 +145,10 @@ class Run:
 
     def finish(self):
         """Mark the folder as holding this run, ``complete``, with the files it wrote; release the lock."""
-        self._marker("complete", files=self.written(), finished=_now())
-        self._release()
+        try:
+            self._marker("complete", files=self.written(), finished=_now())
+        finally:   # a marker that could not be written still says running
+            self._release()
 
     def fail(self, exc):
         """Mark the folder ``failed`` with the error (no marker if the run wrote nothing); release the lock.
