@@ -19,6 +19,8 @@ def build(*, size=1.5e-3, R=0.05, r0=0.002, size_gate=None, grading=None):
     from the gate (m per m, default ``size / 0.015`` so that halving ``size``
     halves every element), ``R`` outer and ``r0`` gate radius (m).
     """
+    if not r0 > 0 or not R > r0:
+        raise ValueError(f"the outer radius R = {R} m must be larger than the gate radius r0 = {r0} m (> 0)")
     size_gate = size / 4.0 if size_gate is None else size_gate
     grading = size / 0.015 if grading is None else grading
     occ = gmsh.model.occ

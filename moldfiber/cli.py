@@ -141,15 +141,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_paths(args):
+    """Early checks of the paths a command takes: an input that is a folder, an output that is a file."""
+    from moldfiber.io.errors import check_input_file, check_output_folder
+
+    kinds = {"run": ("case", "case file"), "dem": ("case", "DEM case file"),
+             "workflow": ("file", "workflow file"), "calibrate": ("file", "calibration file")}
+    if args.command in kinds:
+        attr, kind = kinds[args.command]
+        check_input_file(getattr(args, attr), kind)
+    if args.command == "compare" and args.models:
+        check_input_file(args.target, "case file")
+    if getattr(args, "out", None) is not None:
+        check_output_folder(args.out)
+
+
 def main(argv=None) -> int:
+    """Run the command line; expected failures are one line on stderr (exit 2), bugs keep their
+    traceback (exit 1), Ctrl-C exits 130."""
+    from moldfiber.io.errors import is_expected, user_message
+
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
     try:
+        _check_paths(args)
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:   # RuntimeError: a failed sweep task
-        print(f"moldfiber: error: {exc}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt:
+        print("moldfiber: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if not is_expected(exc):
+            import traceback
 
+            traceback.print_exc()
+            print(f"moldfiber: internal error ({type(exc).__name__}): this is a bug in moldfiber; please "
+                  "report it with the command and the traceback above on the moldfiber issue tracker",
+                  file=sys.stderr)
+            return 1
+        print(f"moldfiber: error: {user_message(exc, out=getattr(args, 'out', None))}", file=sys.stderr)
+        return 2
 
 if __name__ == "__main__":
     sys.exit(main())

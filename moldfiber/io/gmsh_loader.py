@@ -5,7 +5,10 @@ triangles; :func:`moldfiber.io.volume_mesh.load_volume_mesh`, sections and
 tetrahedra) go through :func:`load_gmsh`, so that a source is run the same
 way and a missing or bad file raises the same error: :class:`MeshFileNotFoundError`
 (a ``FileNotFoundError`` and a ``ValueError``) for a missing file, a
-``ValueError`` naming the file for anything else.
+``ValueError`` naming the file for anything else. A script's parameters are
+checked against the signature of its ``build`` (:func:`check_script_params`)
+before it runs; a syntax error, a ``ValueError`` of ``build`` or a gmsh
+failure is a :class:`moldfiber.io.errors.MeshScriptError` naming the file.
 
 A gmsh-API script is a ``.py`` file defining ``build(*, size, **params)``
 that draws into the current gmsh model and may return a dict of defaults
@@ -13,12 +16,18 @@ that draws into the current gmsh model and may return a dict of defaults
 """
 
 import importlib.util
+import inspect
+import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["GmshMesh", "PhysicalGroup", "MeshFileNotFoundError", "load_gmsh", "SOURCE_SUFFIXES"]
+from moldfiber.io.errors import MeshScriptError, UserError
+
+__all__ = ["GmshMesh", "PhysicalGroup", "MeshFileNotFoundError", "load_gmsh", "check_script_params",
+           "SOURCE_SUFFIXES"]
 
 #: The sources :func:`load_gmsh` reads.
 SOURCE_SUFFIXES = (".py", ".geo", ".msh")
@@ -82,10 +91,62 @@ class GmshMesh:
 def _load_script(path: Path):
     spec = importlib.util.spec_from_file_location(f"_moldfiber_mesh_{path.stem}", path)
     mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    try:
+        spec.loader.exec_module(mod)
+    except SyntaxError as exc:
+        raise MeshScriptError(f"mesh script {path}: syntax error at line {exc.lineno}: {exc.msg}; fix the "
+                              "script") from exc
+    except ImportError as exc:
+        raise MeshScriptError(f"mesh script {path}: cannot import {exc.name or exc}; install it or fix the "
+                              "script") from exc
     if not callable(getattr(mod, "build", None)):
-        raise ValueError(f"mesh file {path}: a mesh script must define build(*, size, **params)")
+        raise MeshScriptError(f"mesh file {path}: a mesh script must define build(*, size, **params)")
     return mod
+
+
+def _type_name(value):
+    return {bool: "a boolean", int: "a number", float: "a number", str: "a string"}.get(type(value),
+                                                                                    type(value).__name__)
+
+
+def check_script_params(path, params, build=None) -> None:
+    """Check the parameters of a mesh script against the signature of its ``build`` function.
+
+    Every parameter must be one ``build`` takes (else the error lists the valid ones), of the type
+    of its default (a number for a number, a string for a string, a boolean for a boolean), and
+    every number finite, ``size`` (and every ``size*``) > 0.
+
+    Raises
+    ------
+    MeshScriptError
+        Naming the file, the parameter, its value and what is valid.
+    """
+    path = Path(path)
+    build = _load_script(path).build if build is None else build
+    sig = inspect.signature(build)
+    taken = {n: p for n, p in sig.parameters.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+    if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
+        return
+    for key, value in params.items():
+        if key not in taken:
+            raise MeshScriptError(f"mesh script {path}: unknown parameter {key!r}; valid parameters: "
+                                  f"{', '.join(taken)}")
+        default = taken[key].default
+        is_num = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if is_num and key.startswith("size") and not (math.isfinite(value) and value > 0):
+            raise MeshScriptError(f"mesh script {path}: parameter {key} = {value!r} must be a finite "
+                                  "element size > 0 (m)")
+        if is_num and not math.isfinite(value):
+            raise MeshScriptError(f"mesh script {path}: parameter {key} = {value!r} must be finite")
+        if default is inspect.Parameter.empty or default is None:
+            continue
+        number = isinstance(default, numbers.Real) and not isinstance(default, bool)
+        if number and not is_num:
+            raise MeshScriptError(f"mesh script {path}: parameter {key!r} must be a number "
+                                  f"(like its default {default!r}), got {_type_name(value)} {value!r}")
+        if isinstance(default, (str, bool)) and type(value) is not type(default):
+            raise MeshScriptError(f"mesh script {path}: parameter {key!r} must be {_type_name(default)} "
+                                  f"(like its default {default!r}), got {_type_name(value)} {value!r}")
 
 
 def load_gmsh(path, *, dim, params=None, suffixes=SOURCE_SUFFIXES, msh_out=None) -> GmshMesh:
@@ -131,13 +192,16 @@ def load_gmsh(path, *, dim, params=None, suffixes=SOURCE_SUFFIXES, msh_out=None)
     try:
         gmsh.model.add(f"moldfiber_{path.stem}")
         if path.suffix == ".py":
-            defaults = _load_script(path).build(**params) or {}
-            gmsh.model.mesh.generate(dim)
+            build = _load_script(path).build
+            check_script_params(path, params, build)
+            defaults = _run_build(path, build, params, gmsh, dim)
         else:
             try:
                 gmsh.open(str(path))
             except Exception as exc:
-                raise ValueError(f"mesh file {path}: gmsh cannot read it ({exc})") from exc
+                what = "not a gmsh mesh file: " if path.suffix == ".msh" else ""
+                raise UserError(f"mesh file {path}: {what}gmsh cannot read it ({exc}); give a mesh gmsh "
+                                "writes (.msh) or its source (.geo, .py)") from exc
             if gmsh.model.mesh.getNodes()[0].size == 0 or path.suffix == ".geo":
                 gmsh.model.mesh.generate(dim)
         if msh_out is not None:
@@ -147,6 +211,28 @@ def load_gmsh(path, *, dim, params=None, suffixes=SOURCE_SUFFIXES, msh_out=None)
         gmsh.model.remove()
         if own:
             gmsh.finalize()
+
+
+def _run_build(path, build, params, gmsh, dim):
+    """``build(**params)`` and the meshing; a ``ValueError`` of the script or a gmsh error names the file."""
+    try:
+        defaults = build(**params) or {}
+    except UserError:
+        raise
+    except ValueError as exc:
+        raise MeshScriptError(f"mesh script {path}: {exc}") from exc
+    except Exception as exc:
+        if type(exc) is not Exception:   # gmsh raises plain Exception; anything else is a bug of the script
+            raise
+        raise MeshScriptError(f"mesh script {path}: gmsh failed ({exc}); check the parameters") from exc
+    try:
+        gmsh.model.mesh.generate(dim)
+    except Exception as exc:
+        if type(exc) is not Exception:
+            raise
+        raise MeshScriptError(f"mesh script {path}: gmsh cannot mesh it ({exc}); check the parameters "
+                              f"{dict(params)}") from exc
+    return defaults
 
 
 def _extract(gmsh, defaults, src) -> GmshMesh:
