@@ -27,7 +27,7 @@ import numpy as np
 from moldfiber.io.errors import MeshScriptError, UserError
 
 __all__ = ["GmshMesh", "PhysicalGroup", "MeshFileNotFoundError", "load_gmsh", "check_script_params",
-           "SOURCE_SUFFIXES"]
+           "physical_groups",            "SOURCE_SUFFIXES"]
 
 #: The sources :func:`load_gmsh` reads.
 SOURCE_SUFFIXES = (".py", ".geo", ".msh")
@@ -207,6 +207,43 @@ def load_gmsh(path, *, dim, params=None, suffixes=SOURCE_SUFFIXES, msh_out=None)
         if msh_out is not None:
             gmsh.write(str(msh_out))
         return _extract(gmsh, dict(defaults), str(path))
+    finally:
+        gmsh.model.remove()
+        if own:
+            gmsh.finalize()
+
+
+def physical_groups(path, *, params=None) -> list:
+    """``(dim, name)`` of every physical group of a gmsh source, without meshing it.
+
+    Checks the file and a script's parameters as :func:`load_gmsh` does; a ``.msh`` is read whole.
+    """
+    import gmsh
+
+    path = Path(path)
+    if not path.exists():
+        raise MeshFileNotFoundError(f"mesh file {path} does not exist")
+    params = dict(params or {})
+    own = not gmsh.isInitialized()
+    if own:
+        gmsh.initialize(["-noenv"], interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.Verbosity", 1)
+    try:
+        gmsh.model.add(f"moldfiber_groups_{path.stem}")
+        if path.suffix == ".py":
+            build = _load_script(path).build
+            check_script_params(path, params, build)
+            try:
+                build(**params)
+            except ValueError as exc:
+                raise MeshScriptError(f"mesh script {path}: {exc}") from exc
+        else:
+            try:
+                gmsh.open(str(path))
+            except Exception as exc:
+                raise UserError(f"mesh file {path}: gmsh cannot read it ({exc})") from exc
+        return [(int(d), gmsh.model.getPhysicalName(d, t)) for d, t in gmsh.model.getPhysicalGroups()]
     finally:
         gmsh.model.remove()
         if own:

@@ -20,7 +20,7 @@ from moldfiber.post.rmsd import compare_results
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["comparison_models", "model_comparison", "pard_rsc_params", "TABLE8_COLUMNS"]
+__all__ = ["comparison_models", "model_comparison", "case_probes", "check_positions", "pard_rsc_params", "TABLE8_COLUMNS"]
 
 #: Column labels of the seed's Table 8, in its order, with the run folder of each model.
 TABLE8_COLUMNS = {"RSC": "rsc", "MRD": "mrd", "Shear": "pard_rsc_shear", "Elongation": "pard_rsc_elongation",
@@ -126,6 +126,27 @@ def _write_tables(out, geometry, positions, table, decimals):
     return text
 
 
+def case_probes(case) -> list:
+    """The probe names a run of ``case`` writes ``profile_<name>.csv`` for: the mesh's named
+    physical points (not the gate) and ``[output] probes``; the mesh source is read, not meshed."""
+    from moldfiber.io.gmsh_loader import physical_groups
+    from moldfiber.io.mesh import GATE
+
+    names = [n for d, n in physical_groups(case.mesh.file, params=case.mesh.params) if d == 0 and n and n != GATE]
+    return list(dict.fromkeys([*names, *case.output.probes]))
+
+
+def check_positions(case, refs, source="the reference") -> None:
+    """Raise ``ValueError`` unless every position of the reference ``refs`` (position -> profile)
+    is a probe of the case; ``source`` names the reference in the message."""
+    probes = case_probes(case)
+    missing = [p for p in refs if p not in probes]
+    if missing:
+        raise ValueError(f"reference {source}: position(s) "
+                         f"{', '.join(missing)} are no probe of case file {case.path} (its probes: "
+                         f"{', '.join(probes) or 'none'}); rename them or add them to [output] probes")
+
+
 def model_comparison(case, reference, out_dir, *, runner=None, progress=False, decimals=3) -> dict:
     """Run a case with the five models of the seed's Table 8 and tabulate their RMSD against a reference.
 
@@ -164,10 +185,11 @@ def model_comparison(case, reference, out_dir, *, runner=None, progress=False, d
     runner = run_case if runner is None else runner
     case = case if isinstance(case, Case) else load_case(case)
     refs = reference if isinstance(reference, dict) else read_reference(reference)
+    check_positions(case, refs, reference if not isinstance(reference, dict) else "the reference")
+    models = comparison_models(_material_of(case))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     base = case.orientation if case.orientation is not None else OrientationConfig()
-    models = comparison_models(_material_of(case))
     table = {}
     for label, m in models.items():
         run = dataclasses.replace(case, orientation=dataclasses.replace(base, model=m["model"], params=m["params"]))

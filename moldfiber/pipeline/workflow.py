@@ -20,6 +20,13 @@ the elongation test), written as a material-layout parameter file, (3) the
 case with the flow-dependent sets of that file as its ``[orientation] params``. It writes
 ``DIR/dem_shear``, ``DIR/dem_elongation``, ``DIR/calibration``, ``DIR/case``
 and ``DIR/workflow.json``: each stage's result and time.
+
+Before the first DEM run, :func:`check_workflow` reads every file of the
+chain: both DEM case files (their keys, and a shear and an elongation flow
+with fibers of one shape factor), the ``[fit]`` table (branch models, bounds
+``[low, high]`` with low < high, optimizer settings) and the part case (its
+keys, an ``[orientation]`` table, and its mesh script's parameters with the
+size override), so that a bad file at the end of the chain fails at once.
 """
 
 import dataclasses
@@ -32,7 +39,7 @@ import numpy as np
 
 from moldfiber.pipeline.config import load_config
 
-__all__ = ["run_workflow"]
+__all__ = ["run_workflow", "check_workflow"]
 
 @dataclass(frozen=True, kw_only=True)
 class WorkflowDem:
@@ -89,6 +96,69 @@ def _load(path):
     return path, load_config(path, Workflow, kind="workflow file").value
 
 
+def check_workflow(path):
+    """Read and check every file of a workflow (module notes) without running anything.
+
+    Returns ``(path, cfg, part_case)``; raises ``ValueError`` naming the file and the key.
+    """
+    from moldfiber.io.gmsh_loader import check_script_params
+    from moldfiber.pipeline.case import load_case
+    from moldfiber.pipeline.dem import load_case as load_dem_case
+    from moldfiber.solvers.calibrate.fit import FitSettings
+    from moldfiber.solvers.calibrate.flow_dependent import BRANCH_MODELS
+
+    path, cfg = _load(path)
+    base = path.parent
+    xi = {}
+    for kind in ("shear", "elongation"):
+        dem_path = base / getattr(cfg.dem, kind)
+        if not dem_path.is_file():
+            raise ValueError(f"workflow file {path}: [dem] {kind} = {getattr(cfg.dem, kind)!r}: {dem_path} "
+                             "is not a file; give a DEM case file (relative to the workflow file)")
+        c = load_dem_case(dem_path)
+        if c["flow"]["kind"] != kind:
+            raise ValueError(f"DEM case {dem_path}: [flow] kind is {c['flow']['kind']!r}, the workflow's "
+                             f"[dem] {kind} needs {kind!r}")
+        xi[kind] = float(c["fiber"].xi)
+    if abs(xi["shear"] - xi["elongation"]) > 1e-9:
+        raise ValueError(f"workflow file {path}: the shear and elongation DEM cases have fibers of other shape "
+                         f"factors ({xi['shear']:.6f}, {xi['elongation']:.6f}); the flow-dependent model has one xi")
+    fit = cfg.fit
+    for kind in ("shear", "elongation"):
+        spec = getattr(fit, kind) or {}
+        where = f"workflow file {path}: [fit] {kind}"
+        if "model" in spec and spec["model"] not in BRANCH_MODELS:
+            raise ValueError(f"{where}: model {spec['model']!r} is not a branch of the flow-dependent model; "
+                             f"valid: {', '.join(BRANCH_MODELS)}")
+        bounds = spec.get("fit", {})
+        if not isinstance(bounds, dict):
+            raise ValueError(f"{where}: fit must be a table name = [low, high]")
+        for name, b in bounds.items():
+            ok = isinstance(b, (list, tuple)) and len(b) == 2 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in b) and b[0] < b[1]
+            if not ok:
+                raise ValueError(f"{where}: fit {name} = {b!r} must be [low, high] with finite low < high")
+    try:
+        FitSettings(**{k: getattr(fit, k) for k in ("popsize", "seed") if getattr(fit, k) is not None})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"workflow file {path}: [fit]: {exc}") from exc
+    case_path = base / cfg.case.file
+    if not case_path.is_file():
+        raise ValueError(f"workflow file {path}: [case] file = {cfg.case.file!r}: {case_path} is not a file; "
+                         "give a case file (relative to the workflow file)")
+    case = load_case(case_path)
+    if case.orientation is None:
+        raise ValueError(f"workflow file {path}: the case {cfg.case.file} has no [orientation] table")
+    if cfg.case.size is not None and not (np.isfinite(cfg.case.size) and cfg.case.size > 0):
+        raise ValueError(f"workflow file {path}: [case] size = {cfg.case.size!r} must be a finite mesh size > 0 (m)")
+    mesh = case.mesh
+    if cfg.case.size is not None:
+        mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg.case.size)})
+    if Path(mesh.file).suffix == ".py" and Path(mesh.file).is_file():
+        check_script_params(mesh.file, mesh.params)
+    return path, cfg, dataclasses.replace(case, mesh=mesh)
+
+
 def _velocity_gradient(flow):
     L = np.zeros((3, 3))
     if flow["kind"] == "shear":
@@ -126,7 +196,7 @@ def run_workflow(path, out_dir, *, progress=False) -> dict:
     from moldfiber.pipeline.case import load_case, run_case
 
     wall0 = time.perf_counter()
-    path, cfg = _load(path)
+    path, cfg, _ = check_workflow(path)
     base, out = path.parent, Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = {"workflow": str(path), "stages": {}}
