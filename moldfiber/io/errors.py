@@ -88,7 +88,7 @@ def check_input_file(path, kind: str, suffix: str = ".toml"):
 def check_output_folder(path):
     """Raise :class:`UserError` if the output folder ``path`` (or a parent of it) is a file, or if it
     cannot be written (the folder, or the nearest existing parent that it would be made in)."""
-    import os
+    import tempfile
     from pathlib import Path
 
     p = Path(path)
@@ -97,7 +97,10 @@ def check_output_folder(path):
             if not q.is_dir():
                 raise UserError(f"output folder {p}: {q} is a file, not a folder — give a folder "
                                 "(a new one or one of earlier results)")
-            if not os.access(q, os.W_OK | os.X_OK):
+            try:   # a folder made and removed at once: the one test that also sees read-only mounts
+                tempfile.TemporaryDirectory(dir=q, prefix=".moldfiber-check-").cleanup()
+            except OSError as exc:
                 what = "" if q == p else f" (it would be made in {q})"
-                raise UserError(f"output folder {p}: permission denied{what} — choose a folder you can write to")
+                why = "the disk is full" if exc.errno in _FULL else "permission denied"
+                raise UserError(f"output folder {p}: {why}{what} — choose a folder you can write to") from exc
             return
