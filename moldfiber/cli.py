@@ -96,7 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="moldfiber", description=__doc__)
     parser.add_argument("--version", action="version", version=f"moldfiber {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="log at INFO level; print the traceback of an error too")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("demo", help="flow-dependent model in shear, planar elongation and a mixed flow")
@@ -170,16 +171,19 @@ def main(argv=None) -> int:
         print("moldfiber: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
-        if not is_expected(exc):
-            import traceback
+        import traceback
 
+        if not is_expected(exc):
             traceback.print_exc()
             print(f"moldfiber: internal error ({type(exc).__name__}): this is a bug in moldfiber; please "
                   "report it with the command and the traceback above on the moldfiber issue tracker",
                   file=sys.stderr)
             return 1
+        if args.verbose:   # the where of an expected failure, on request
+            traceback.print_exc()
         print(f"moldfiber: error: {user_message(exc, out=getattr(args, 'out', None))}", file=sys.stderr)
         return 2
+
 
 if __name__ == "__main__":
     sys.exit(main())

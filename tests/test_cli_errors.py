@@ -257,9 +257,12 @@ def no_runs(monkeypatch):
 
 def workflow_file(tmp_path, *, case, fit=""):
     dem = ROOT / "cases" / "dem"
+    elong = "elongation_small.toml"
+    if fit is None:   # both DEM cases a shear test
+        fit, elong = "", "shear_small.toml"
     f = tmp_path / "chain.toml"
     f.write_text(f'[dem]\nshear = "{(dem / "shear_small.toml").as_posix()}"\n'
-                 f'elongation = "{(dem / "elongation_small.toml").as_posix()}"\n{fit}\n'
+                 f'elongation = "{(dem / elong).as_posix()}"\n{fit}\n'
                  f'[case]\nfile = "{Path(case).as_posix()}"\n')
     return f
 
@@ -267,7 +270,8 @@ def workflow_file(tmp_path, *, case, fit=""):
 ORIENT = '[orientation]\nmodel = "flow_dependent"\nparams = { material = "pbt_gf30" }\n'
 
 
-@pytest.mark.parametrize("what", ["mesh parameter", "case key", "no orientation", "fit bounds", "fit model"])
+@pytest.mark.parametrize("what", ["mesh parameter", "mesh build", "mesh missing", "case key", "no orientation",
+                                  "fit bounds", "fit model", "DEM kind"])
 def test_workflow_checks_the_end_of_the_chain_first(tmp_path, capsys, monkeypatch, what):
     no_runs(monkeypatch)
     case = write_case(tmp_path, extra=ORIENT)
@@ -275,6 +279,15 @@ def test_workflow_checks_the_end_of_the_chain_first(tmp_path, capsys, monkeypatc
     if what == "mesh parameter":
         case = write_case(tmp_path, params='{ size = 5e-3, arrangment = "Right" }', extra=ORIENT)
         patterns = [r"unknown parameter 'arrangment'"]
+    elif what == "mesh build":
+        case = write_case(tmp_path, mesh=DISK, params="{ size = 4e-3, R = 0.001, r0 = 0.002 }", extra=ORIENT)
+        patterns = [re.escape(str(DISK)), r"R = 0\.001 m"]
+    elif what == "mesh missing":
+        case = write_case(tmp_path, mesh=tmp_path / "nope.py", params="{}", extra=ORIENT)
+        patterns = [r"nope\.py does not exist"]
+    elif what == "DEM kind":
+        fit = None
+        patterns = [r"\[dem\] elongation needs 'elongation'"]
     elif what == "case key":
         case = write_case(tmp_path, extra=ORIENT + "colour = 1\n")
         patterns = [re.escape(str(case)), r"colour"]
@@ -318,3 +331,10 @@ def test_compare_models_checks_the_case_mesh_first(tmp_path, capsys, monkeypatch
     write_orientation_profile(ref, np.linspace(-0.5, 0.5, 5), eigenvalues=np.tile([0.6, 0.3, 0.1], (5, 1)),
                               metadata={"position": "mid"})
     one_line_error(capsys, 2, ["compare", "--models", case, ref, "--out", tmp_path / "t8"], r"size = 0\.0")
+
+
+def test_verbose_adds_the_traceback_of_an_expected_failure(tmp_path, capsys):
+    f = write_case(tmp_path, process="flow_rate = inf")
+    assert main(["-v", "run", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1].startswith("moldfiber: error: ")

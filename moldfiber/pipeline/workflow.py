@@ -25,8 +25,8 @@ Before the first DEM run, :func:`check_workflow` reads every file of the
 chain: both DEM case files (their keys, and a shear and an elongation flow
 with fibers of one shape factor), the ``[fit]`` table (branch models, bounds
 ``[low, high]`` with low < high, optimizer settings) and the part case (its
-keys, an ``[orientation]`` table, and its mesh script's parameters with the
-size override), so that a bad file at the end of the chain fails at once.
+keys, an ``[orientation]`` table, and its mesh source: the file, a script's
+parameters with the size override and its ``build``), so that a bad file at the end of the chain fails at once.
 """
 
 import dataclasses
@@ -101,7 +101,7 @@ def check_workflow(path):
 
     Returns ``(path, cfg, part_case)``; raises ``ValueError`` naming the file and the key.
     """
-    from moldfiber.io.gmsh_loader import check_script_params
+    from moldfiber.io.gmsh_loader import physical_groups
     from moldfiber.pipeline.case import load_case
     from moldfiber.pipeline.dem import load_case as load_dem_case
     from moldfiber.solvers.calibrate.fit import FitSettings
@@ -154,8 +154,7 @@ def check_workflow(path):
     mesh = case.mesh
     if cfg.case.size is not None:
         mesh = dataclasses.replace(mesh, params={**mesh.params, "size": float(cfg.case.size)})
-    if Path(mesh.file).suffix == ".py" and Path(mesh.file).is_file():
-        check_script_params(mesh.file, mesh.params)
+    physical_groups(mesh.file, params=mesh.params)   # the file, the script's parameters, its build
     return path, cfg, dataclasses.replace(case, mesh=mesh)
 
 
