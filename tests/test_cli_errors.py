@@ -338,3 +338,18 @@ def test_verbose_adds_the_traceback_of_an_expected_failure(tmp_path, capsys):
     assert main(["-v", "run", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "Traceback" in err and err.strip().splitlines()[-1].startswith("moldfiber: error: ")
+
+
+def test_mesh_script_parameter_without_default(tmp_path, capsys):
+    script = tmp_path / "needs.py"
+    script.write_text("def build(*, size, width):\n    pass\n")
+    f = write_case(tmp_path, mesh=script, params="{ size = 1e-3 }")
+    one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"], re.escape(str(script)),
+                   r"parameter\(s\) width have no default")
+
+
+def test_check_script_params_takes_numpy_values():
+    from moldfiber.io.gmsh_loader import check_script_params
+
+    check_script_params(STRIP, {"size": np.float64(4e-3), "structured": np.bool_(True),
+                                "arrangement": np.str_("Right"), "L": 1})

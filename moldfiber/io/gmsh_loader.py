@@ -127,12 +127,16 @@ def check_script_params(path, params, build=None) -> None:
     taken = {n: p for n, p in sig.parameters.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
     if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
         return
+    missing = [n for n, p in taken.items() if p.default is inspect.Parameter.empty and n not in params]
+    if missing:
+        raise MeshScriptError(f"mesh script {path}: parameter(s) {', '.join(missing)} have no default; give "
+                              "them in [mesh] params")
     for key, value in params.items():
         if key not in taken:
             raise MeshScriptError(f"mesh script {path}: unknown parameter {key!r}; valid parameters: "
                                   f"{', '.join(taken)}")
         default = taken[key].default
-        is_num = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        is_num = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
         if is_num and key.startswith("size") and not (math.isfinite(value) and value > 0):
             raise MeshScriptError(f"mesh script {path}: parameter {key} = {value!r} must be a finite "
                                   "element size > 0 (m)")
@@ -140,11 +144,12 @@ def check_script_params(path, params, build=None) -> None:
             raise MeshScriptError(f"mesh script {path}: parameter {key} = {value!r} must be finite")
         if default is inspect.Parameter.empty or default is None:
             continue
-        number = isinstance(default, numbers.Real) and not isinstance(default, bool)
+        number = isinstance(default, numbers.Real) and not isinstance(default, (bool, np.bool_))
         if number and not is_num:
             raise MeshScriptError(f"mesh script {path}: parameter {key!r} must be a number "
                                   f"(like its default {default!r}), got {_type_name(value)} {value!r}")
-        if isinstance(default, (str, bool)) and type(value) is not type(default):
+        if (isinstance(default, str) and not isinstance(value, str)) or \
+                (isinstance(default, bool) and not isinstance(value, (bool, np.bool_))):
             raise MeshScriptError(f"mesh script {path}: parameter {key!r} must be {_type_name(default)} "
                                   f"(like its default {default!r}), got {_type_name(value)} {value!r}")
 
@@ -172,6 +177,10 @@ def load_gmsh(path, *, dim, params=None, suffixes=SOURCE_SUFFIXES, msh_out=None)
     ValueError
         An unknown file type, parameters for a file, a script without ``build``, or a file gmsh
         cannot read; the message names the file.
+    moldfiber.io.errors.MeshScriptError
+        (a ``ValueError``) a script's parameters that its ``build`` does not take, of the wrong
+        type or out of range (:func:`check_script_params`), a syntax error, a ``ValueError`` of
+        ``build`` or a gmsh failure; the message names the file.
     """
     import gmsh
 
