@@ -117,11 +117,13 @@ def test_file_in_the_way_while_writing_names_the_output_folder(tmp_path, capsys,
 
 
 def test_disk_full_is_one_line(tmp_path, capsys, monkeypatch):
-    def full(self, *a, **k):
-        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+    import os
+
+    def full(src, dst, *a, **k):   # every result file is written to a temporary file, then moved into place
+        raise OSError(errno.ENOSPC, "No space left on device", str(dst))
 
     case = write_case(tmp_path)
-    monkeypatch.setattr(Path, "write_text", full)
+    monkeypatch.setattr(os, "replace", full)
     out = tmp_path / "o"
     one_line_error(capsys, 2, ["run", case, "--out", out],
                    re.escape(f"output folder {out}"), r"disk is full", r"free space")
