@@ -20,6 +20,8 @@ refused unless ``overwrite`` is given.
 
 import dataclasses
 import logging
+import math
+import numbers
 from pathlib import Path
 
 from moldfiber.pipeline import run_folder
@@ -44,6 +46,25 @@ __all__ = ["Case", "MeshConfig", "MaterialConfig", "ProcessConfig", "NumericsCon
            "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "load_case", "run_case"]
 
 
+def _is_number(v):
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _check_mesh(case):
+    """The free tables of ``[mesh]``: element sizes numbers > 0 (m), other numbers finite and >= 0,
+    thicknesses numbers > 0 (m); a string is never read as a number."""
+    where = f"case file {case.path}: [mesh]"
+    for k, v in case.mesh.params.items():
+        if k == "size" or k.startswith("size_"):
+            if not (_is_number(v) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{where} params {k} must be a number > 0 (element size, m), got {v!r}")
+        elif _is_number(v) and not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{where} params {k} must be finite and >= 0 (a length, m), got {v!r}")
+    for k, v in case.mesh.thickness.items():
+        if not (_is_number(v) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{where} thickness {k} must be a number > 0 (full gap, m), got {v!r}")
+
+
 def _check(case):
     """The checks across tables that the schema cannot express, then the solver's own."""
     path, pr = case.path, case.process
@@ -60,6 +81,7 @@ def _check(case):
             raise ValueError(f"case file {path}: [packing] needs a [thermal] table (cooling and pvT of the melt)")
         if case.packing.pressure_profile is None:
             raise ValueError(f"case file {path}: [packing] needs pressure_profile = [[t_s, p_Pa], ...]")
+    _check_mesh(case)
     solver = get_solver(case.numerics.solver, f"case file {path}: ")
     solver.check(case)
     return solver

@@ -1,13 +1,17 @@
 """The tables of a case file as frozen keyword-only dataclasses (one source of defaults).
 
 Each field is a key of its table; its ``#:`` comment is the reference text of
-the case-file documentation. Paths are relative to the case file.
+the case-file documentation and its ``valid(...)`` metadata the values the
+loader accepts. Paths are relative to the case file.
 """
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from moldfiber.pipeline.config import valid
 from moldfiber.solvers.hele_shaw import FillSettings
+from moldfiber.solvers.hele_shaw.linsolve import METHODS
+from moldfiber.solvers.transport.settings import COUPLINGS
 
 __all__ = ["MeshConfig", "MaterialConfig", "ProcessConfig", "NumericsConfig", "StokesConfig",
            "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "Case"]
@@ -42,19 +46,20 @@ class ProcessConfig:
     """``[process]``: injection; exactly one of ``flow_rate``, ``gate_pressure``, ``flow_rate_profile``."""
 
     #: Volumetric flow rate at the gate (m^3/s).
-    flow_rate: float | None = None
+    flow_rate: float | None = field(default=None, metadata=valid(gt=0, finite=True))
     #: Gate pressure (Pa).
-    gate_pressure: float | None = None
+    gate_pressure: float | None = field(default=None, metadata=valid(gt=0, finite=True))
     #: Flow rate over time, ``[[t_s, Q_m3s], ...]`` (s, m^3/s), piecewise constant.
     flow_rate_profile: list | None = None
     #: Melt temperature (K).
-    melt_temperature: float | None = None
+    melt_temperature: float | None = field(default=None, metadata=valid(gt=0, finite=True,
+                                                                      what="a positive temperature (K)"))
     #: Machine pressure limit at the gate (Pa).
-    max_pressure: float = float("inf")
+    max_pressure: float = field(default=float("inf"), metadata=valid(gt=0))
     #: Filled volume fraction (-) of the velocity/pressure switchover.
-    switchover: float = 0.99
+    switchover: float = field(default=0.99, metadata=valid(gt=0, le=1))
     #: End time of the fill (s).
-    end_time: float = float("inf")
+    end_time: float = field(default=float("inf"), metadata=valid(gt=0))
 
 
 _FS = FillSettings()
@@ -65,17 +70,17 @@ class NumericsConfig:
     """``[numerics]``: the solver and its discretisation."""
 
     #: Gap-wise layers (-) of the Hele-Shaw solver.
-    layers: int = _FS.layers
+    layers: int = field(default=_FS.layers, metadata=valid(ge=1))
     #: Number of time steps (-) over the fill.
-    steps: int = _FS.steps
+    steps: int = field(default=_FS.steps, metadata=valid(ge=1))
     #: Growth factor (-) of the time step.
-    growth: float = _FS.growth
+    growth: float = field(default=_FS.growth, metadata=valid(gt=0, finite=True))
     #: Linear solver of the Hele-Shaw pressure equation.
-    linear_solver: str = _FS.linear_solver
+    linear_solver: str = field(default=_FS.linear_solver, metadata=valid(choices=METHODS))
     #: Relative viscosity change (-) that ends the generalized-Newtonian iteration of a Hele-Shaw step.
-    picard_tol: float = _FS.picard_tol
+    picard_tol: float = field(default=_FS.picard_tol, metadata=valid(gt=0, lt=1))
     #: Largest number (-) of generalized-Newtonian iterations per Hele-Shaw step.
-    picard_max: int = _FS.picard_max
+    picard_max: int = field(default=_FS.picard_max, metadata=valid(ge=1))
     #: Solver by name: ``hele_shaw``, ``stokes_2d`` (an x-z section) or ``stokes_3d`` (a volume).
     solver: str = "hele_shaw"
 
@@ -85,19 +90,19 @@ class StokesConfig:
     """``[stokes]``: settings of the Stokes solvers only."""
 
     #: Width (m) of the part a section stands for (its flow is ``flow_rate / width`` per unit width).
-    width: float | None = None
+    width: float | None = field(default=None, metadata=valid(gt=0, finite=True))
     #: Air-to-melt viscosity ratio (-).
-    air_ratio: float = 1.0e-3
+    air_ratio: float = field(default=1.0e-3, metadata=valid(gt=0, le=1))
     #: ``auto`` (direct in 2D and for small 3D systems, GMRES + AMG above), ``direct``, ``gmres``
     #: or ``minres``.
-    linear_solver: str = "auto"
+    linear_solver: str = field(default="auto", metadata=valid(choices=("auto", "direct", "gmres", "minres")))
     #: Relative viscosity change (-) that ends the generalized-Newtonian iteration of a step.
-    picard_tol: float = 1.0e-3
+    picard_tol: float = field(default=1.0e-3, metadata=valid(gt=0, lt=1))
     #: Largest number (-) of generalized-Newtonian iterations per step.
-    picard_max: int = 20
+    picard_max: int = field(default=20, metadata=valid(ge=1))
     #: ``auto`` (melt-only in 3D, two phases on a section), ``melt`` (the melt and a one-element
     #: band, the open nodes at p = 0 Pa) or ``cavity`` (melt and air).
-    domain: str = "auto"
+    domain: str = field(default="auto", metadata=valid(choices=("auto", "melt", "cavity")))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,11 +118,11 @@ class OrientationConfig:
     #: Model parameters (dimensionless); ``flow_dependent`` takes the material preset's sets unless given.
     params: dict = field(default_factory=dict)
     #: ``implicit`` or ``split`` coupling of advection and kinetics.
-    coupling: str = "implicit"
+    coupling: str = field(default="implicit", metadata=valid(choices=COUPLINGS))
     #: Largest change of A (-) per Gauss-Seidel update at convergence.
-    tol: float = 1e-4
+    tol: float = field(default=1e-4, metadata=valid(gt=0, lt=1))
     #: Relative change of L (-) below which a rate is reused.
-    l_tol: float = 1e-2
+    l_tol: float = field(default=1e-2, metadata=valid(ge=0, lt=1))
     #: Mirror the lower layers when the kinematics are gap-wise symmetric.
     symmetry: bool = True
 
@@ -127,15 +132,15 @@ class OutputConfig:
     """``[output]``: what is written besides ``summary.json``."""
 
     #: VTK frames (-) over the fill (0: none).
-    frames: int = 10
+    frames: int = field(default=10, metadata=valid(ge=0))
     #: Probe name -> ``[x, y]`` (m), added to the mesh's named points.
     probes: dict = field(default_factory=dict)
     #: Write per-layer velocity and Mz arrays into the VTK frames.
     vtk_layers: bool = True
     #: Layered orientation frames (-) over the fill (the final state is always written).
-    orientation_frames: int = 2
+    orientation_frames: int = field(default=2, metadata=valid(ge=0))
     #: Thickness exaggeration (-) of the layered orientation mesh.
-    z_scale: float = 1.0
+    z_scale: float = field(default=1.0, metadata=valid(gt=0, finite=True))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -143,9 +148,10 @@ class ThermalConfig:
     """``[thermal]``: non-isothermal fill (without it the fill is isothermal at the melt temperature)."""
 
     #: Mold temperature (K), required.
-    mold_temperature: float | None = None
+    mold_temperature: float | None = field(default=None, metadata=valid(gt=0, finite=True,
+                                                                      what="a positive temperature (K)"))
     #: Melt-mold heat-transfer coefficient (W/(m^2 K)); inf: the melt touches the mold at its temperature.
-    htc: float = float("inf")
+    htc: float = field(default=float("inf"), metadata=valid(gt=0))
     #: Include viscous heating.
     viscous_heating: bool = True
     #: Inline melt data (``density`` kg/m^3, ``heat_capacity`` J/(kg K), ``conductivity`` W/(m K),
@@ -161,11 +167,11 @@ class PackingConfig:
     #: fill, starting at 0 s; packing ends at its last time or when the gate freezes.
     pressure_profile: list | None = None
     #: Number of packing steps (-) over the profile.
-    steps: int = 50
+    steps: int = field(default=50, metadata=valid(ge=1))
     #: Frozen share (-) of the gate's gap that ends packing.
-    gate_freeze_fraction: float = 0.95
+    gate_freeze_fraction: float = field(default=0.95, metadata=valid(gt=0, le=1))
     #: Geometric sub-steps (-) of the first packing step.
-    start_substeps: int = 5
+    start_substeps: int = field(default=5, metadata=valid(ge=0))
     #: Inline two-domain Tait pvT data (SI units) instead of the preset's ``[pvt]`` table.
     pvt: dict | None = None
 

@@ -21,7 +21,7 @@ from moldfiber.io.fill_output import FrameWriter, ProbeSampler, hele_shaw_frame,
 from moldfiber.io.mesh import load_mesh
 from moldfiber.pipeline import inputs
 from moldfiber.pipeline.solver import Solver
-from moldfiber.pipeline.summary import Summary
+from moldfiber.pipeline.summary import Summary, plausibility_warnings
 from moldfiber.pipeline.thermal import thermal_settings, thermal_summary
 from moldfiber.post.weld import WELD_ANGLE_DEG, weld_lines
 from moldfiber.solvers.callbacks import StepCallbacks
@@ -94,6 +94,28 @@ def _time_split(res, orientation, wall_s, thermal):
     return ts
 
 
+#: Fewest mesh nodes of a run; below :data:`FEW_NODES` a run warns that its mesh is coarse.
+MIN_NODES, FEW_NODES = 20, 50
+
+
+def check_mesh_size(case, cavity):
+    """An element size above a quarter of the part's extent, or fewer than :data:`MIN_NODES` nodes, is
+    an error naming the size and the extent; fewer than :data:`FEW_NODES` nodes a warning (returned)."""
+    p = cavity.mesh.p
+    ext = p.max(axis=1) - p.min(axis=1)
+    size = case.mesh.params.get("size")
+    n = cavity.n_nodes
+    part = " x ".join(f"{e:g}" for e in ext)
+    if (size is not None and size > ext.max() / 4) or n < MIN_NODES:
+        what = f"params size = {size:g} m" if size is not None else "the mesh"
+        raise ValueError(f"case file {case.path}: [mesh] {what} is too coarse for the part (extent {part} m): "
+                         f"{n} nodes; use an element size below {ext.max() / 4:g} m (a quarter of the extent) "
+                         f"and at least {MIN_NODES} nodes")
+    if n < FEW_NODES:
+        return [f"coarse mesh: {n} nodes over a part of {part} m"]
+    return []
+
+
 class HeleShaw(Solver):
     """Generalized Hele-Shaw fill of a thin part (:func:`moldfiber.solvers.hele_shaw.fill`)."""
 
@@ -105,6 +127,7 @@ class HeleShaw(Solver):
     def run(self, case, out, *, progress=True, on_step=()):
         wall0 = time.perf_counter()
         cavity = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
+        mesh_warnings = check_mesh_size(case, cavity)
         visc = inputs.viscosity(case)
         nm, pr = case.numerics, case.process
         settings = FillSettings(layers=nm.layers, steps=nm.steps, growth=nm.growth, linear_solver=nm.linear_solver,
@@ -157,4 +180,5 @@ class HeleShaw(Solver):
             extras["thermal"]["plot_png"] = str(plot_thermal(out / "thermal.png", summary.to_dict()))
         summary.wall_time_s = time.perf_counter() - wall0
         summary.time_split_s = _time_split(res, orientation, summary.wall_time_s, thermal is not None)
+        summary.warnings = mesh_warnings + plausibility_warnings(summary, max_pressure=case.process.max_pressure)
         return summary

@@ -1,10 +1,18 @@
 """What a case's tables resolve to before a solver runs: the viscosity law, the orientation model's
 parameters and inlet, the preset tables of the material file."""
 
+import numbers
+
 from moldfiber.io.materials import load_material, with_orientation_sets
 from moldfiber.physics.rheology import make_viscosity
 
-__all__ = ["viscosity", "orientation_params", "orientation_inlet", "preset_table"]
+__all__ = ["viscosity", "check_melt_temperature", "orientation_params", "orientation_inlet", "preset_table",
+           "MIN_MELT_K", "KELVIN"]
+
+#: Lowest melt temperature (K) accepted with a polymer preset: no thermoplastic melt flows below it.
+MIN_MELT_K = 373.15
+#: 0 degC in K.
+KELVIN = 273.15
 
 
 def _preset_path(case):
@@ -24,7 +32,31 @@ def viscosity(case):
             spec, src = data["viscosity"], data["_file"]
     if spec is None:
         raise ValueError(f"case file {case.path}: [material] needs a preset or a viscosity table")
+    for k, v in spec.items():   # a string is never read as a number
+        if k not in ("law", "source") and (isinstance(v, bool) or not isinstance(v, numbers.Real)):
+            raise ValueError(f"viscosity law in {src}: {k} must be a number (SI units), got {v!r}")
+    check_melt_temperature(case, spec, src)
     return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
+
+
+def _celsius_hint(T):
+    return f"; if {T:g} is in Celsius, that is {T + KELVIN:g} K"
+
+
+def check_melt_temperature(case, spec, src):
+    """The melt temperature against the material's own limits: a polymer preset's melt above
+    :data:`MIN_MELT_K`, a Cross-WLF melt above ``T* = D2`` (where its zero-shear viscosity diverges);
+    an error names the values and the likely unit mistake (Celsius for Kelvin)."""
+    T = case.process.melt_temperature
+    if T is None:
+        return
+    where = f"case file {case.path}: [process] melt_temperature = {T:g} K"
+    if case.material.preset is not None and T < MIN_MELT_K:
+        raise ValueError(f"{where} is below {MIN_MELT_K:g} K, too cold for the polymer melt of preset "
+                         f"{case.material.preset!r}: probably Celsius ({T:g} -> {T + KELVIN:g} K)")
+    if spec.get("law") == "cross_wlf" and "D2" in spec and T <= float(spec["D2"]):
+        raise ValueError(f"{where} is at or below the Cross-WLF T* = D2 = {float(spec['D2']):g} K of {src}, "
+                         f"where the viscosity diverges" + _celsius_hint(T))
 
 
 def orientation_params(case):

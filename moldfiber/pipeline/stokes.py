@@ -22,7 +22,7 @@ from moldfiber.io.stokes_vtu import stokes_frame
 from moldfiber.io.volume_mesh import load_volume_mesh
 from moldfiber.pipeline import inputs
 from moldfiber.pipeline.solver import Solver
-from moldfiber.pipeline.summary import Summary
+from moldfiber.pipeline.summary import Summary, plausibility_warnings
 from moldfiber.post.profile_plots import plot_profile
 from moldfiber.post.through_thickness import through_thickness
 from moldfiber.solvers.callbacks import StepCallbacks
@@ -126,6 +126,7 @@ class Stokes(Solver):
         summary.time_split_s = {"flow": res.solve_time_s, "kinematics": res.kinematics_time_s,
                                 "orientation": ori.time_s if ori is not None else 0.0,
                                 "total": summary.wall_time_s}
+        summary.warnings = plausibility_warnings(summary, max_pressure=case.process.max_pressure)
         return summary
 
     def _probes(self, case, cav, res, rec, ori, out):

@@ -9,7 +9,7 @@ mesh), ``n_steps``, ``n_solves`` (flow solves), ``max_mass_error``
 (relative), ``probes``, ``orientation`` (a table, or a string saying why it was
 not computed), ``vtk`` (the fill series), ``wall_time_s`` and ``time_split_s``
 (``flow``, ``kinematics``, ``orientation``, ``total`` and what else the
-solver measures, s). A solver's own results sit in named sub-tables:
+solver measures, s), ``warnings`` (results outside a plausible range). A solver's own results sit in named sub-tables:
 ``hele_shaw`` (``flow_rate_m3s`` per step, ``unfilled_regions``,
 ``solve_time_s``, ``kinematics_time_s``), ``stokes`` (``flow_rate`` and its
 unit, ``unknowns``, ``linear_iterations``, ``max_linear_residual``,
@@ -18,6 +18,7 @@ unit, ``unknowns``, ``linear_iterations``, ``max_linear_residual``,
 
 import dataclasses
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,14 @@ import numpy as np
 
 from moldfiber.io.jsonable import to_jsonable
 
-__all__ = ["Summary", "digest"]
+__all__ = ["Summary", "digest", "plausibility_warnings", "PLAUSIBLE_FILL_TIME_S", "MIN_GATE_PRESSURE_PA"]
+
+logger = logging.getLogger(__name__)
+
+#: Fill times (s) of a plausible injection: outside them the settings are probably off by units.
+PLAUSIBLE_FILL_TIME_S = (1e-3, 1e3)
+#: Lowest plausible gate pressure (Pa) of a fill.
+MIN_GATE_PRESSURE_PA = 1.0
 
 
 @dataclass(kw_only=True)
@@ -76,6 +84,8 @@ class Summary:
     time_split_s: dict = field(default_factory=dict)
     #: Named sub-tables: solver-specific results (``hele_shaw``, ``stokes``, ``weld_lines``, ...).
     extras: dict = field(default_factory=dict)
+    #: Results outside a physically plausible range (:func:`plausibility_warnings`), one line each.
+    warnings: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """The ``summary.json`` mapping: the common keys, then the sub-tables."""
@@ -91,6 +101,26 @@ class Summary:
         d = self.to_dict()
         (Path(out) / "summary.json").write_text(json.dumps(to_jsonable(d), indent=1))
         return d
+
+
+def plausibility_warnings(summary, *, max_pressure=float("inf")) -> list:
+    """Warnings (one line each) where a run's results leave a physically plausible range: the largest
+    gate pressure above the machine limit ``max_pressure`` (Pa) or below :data:`MIN_GATE_PRESSURE_PA`,
+    a fill time outside :data:`PLAUSIBLE_FILL_TIME_S`. Each is also logged."""
+    out = []
+    p = summary.max_pressure_Pa
+    if p is not None and np.isfinite(max_pressure) and p > max_pressure * (1 + 1e-9):
+        out.append(f"gate pressure {p:.4g} Pa above the machine limit max_pressure = {max_pressure:.4g} Pa")
+    if p is not None and not p >= MIN_GATE_PRESSURE_PA:
+        out.append(f"gate pressure {p:.4g} Pa below {MIN_GATE_PRESSURE_PA:g} Pa: check the viscosity and the "
+                   "melt temperature (K)")
+    t, (lo, hi) = summary.fill_time_s, PLAUSIBLE_FILL_TIME_S
+    if t is not None and not lo <= t <= hi:
+        out.append(f"fill time {t:.4g} s outside {lo:g} .. {hi:g} s: check the flow rate (m^3/s) and the "
+                   "part's size (m)")
+    for w in out:
+        logger.warning("%s: %s", summary.case, w)
+    return out
 
 
 def digest(s, out) -> str:
@@ -119,6 +149,7 @@ def digest(s, out) -> str:
         lines.append(f"packing: {pk['n_steps']} steps, {pk['end_reason']}; mass {pk['mass0_kg'] * 1e3:.3g} "
                      f"-> {pk['mass_kg'][-1] * 1e3:.3g} g, volumetric shrinkage "
                      f"{100 * pk['volumetric_shrinkage']:.1f} %")
+    lines += [f"warning: {w}" for w in s.get("warnings", [])]
     t = s["time_split_s"]
     parts = [f"{k.replace('_', ' ')} {v:.1f}" for k, v in t.items() if k not in ("total", "overlap")]
     lines.append(f"wall time {t['total']:.1f} s: " + ", ".join(parts)

@@ -5,6 +5,30 @@ from moldfiber.pipeline.inputs import preset_table
 __all__ = ["thermal_settings", "thermal_summary"]
 
 
+#: Lowest mold temperature (K) taken for Kelvin; below it the value is probably Celsius.
+MIN_MOLD_K = 200.0
+
+
+def _check_temperatures(case, no_flow, src):
+    """Melt above the no-flow and the mold temperature, mold above :data:`MIN_MOLD_K`; the errors name
+    the values and the likely unit mistake."""
+    from moldfiber.pipeline.inputs import KELVIN
+
+    T, Tm = case.process.melt_temperature, case.thermal.mold_temperature
+    where = f"case file {case.path}"
+    if Tm is not None and Tm < MIN_MOLD_K:
+        raise ValueError(f"{where}: [thermal] mold_temperature = {Tm:g} K is below {MIN_MOLD_K:g} K: probably "
+                         f"Celsius ({Tm:g} -> {Tm + KELVIN:g} K)")
+    if T is None:
+        return
+    for name, limit in (("no-flow temperature", no_flow), ("mold temperature", Tm)):
+        if limit is not None and T <= limit:
+            hint = f"; if {T:g} is in Celsius, that is {T + KELVIN:g} K" if T + KELVIN > limit else ""
+            raise ValueError(f"{where}: [process] melt_temperature = {T:g} K is at or below the {name} "
+                             f"{limit:g} K ({src if name.startswith('no') else '[thermal]'}): the melt would "
+                             f"not flow{hint}")
+
+
 def thermal_settings(case):
     """(ThermalProcess, PackingSettings) of the case, None where its table is absent."""
     from moldfiber.physics.pvt import make_tait
@@ -22,6 +46,7 @@ def thermal_settings(case):
     if unknown or missing:
         raise ValueError(f"thermal data in {src}: unknown key(s) {unknown}, missing {missing}; "
                          f"expected {', '.join(keys)}")
+    _check_temperatures(case, float(data["no_flow_temperature"]), src)
     try:
         mat = ThermalMaterial(**{k: float(data[k]) for k in keys})
         proc = ThermalProcess(material=mat, melt_temperature=float(case.process.melt_temperature),

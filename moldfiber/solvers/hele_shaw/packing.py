@@ -215,6 +215,7 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         hist["mass_kg"].append(m_in)
         hist["full_cavity_mass_kg"].append(mass())
         hist["gate_frozen_fraction"].append(gf)
+        _check_physical(hist, t0 + t_rel)
         if gf >= settings.gate_freeze_fraction:
             hist["gate_frozen_at_s"] = t0 + t_rel
             hist["end_reason"] = f"gate frozen ({100 * gf:.0f} % of its gap below the no-flow temperature)"
@@ -223,7 +224,22 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     bar.close()
     hist["n_steps"] = k
     hist["volumetric_shrinkage"] = 1.0 - hist["mass_kg"][-1] / hist["full_cavity_mass_kg"][-1] if k else 0.0
+    sh = hist["volumetric_shrinkage"]
+    if not 0.0 <= sh < 1.0:
+        raise RuntimeError(f"packing: volumetric shrinkage {100 * sh:.4g} % outside [0, 100) % (mass "
+                           f"{hist['mass_kg'][-1] * 1e3:.4g} g, full cavity {hist['full_cavity_mass_kg'][-1] * 1e3:.4g} "
+                           "g): the settings are outside the model's range; check the melt temperature (K), the "
+                           "flow rate (m^3/s) and the holding pressure (Pa)")
     return hist, p, S
+
+
+def _check_physical(hist, t):
+    """The cavity mass and the melt density must stay positive and finite (a RuntimeError names them)."""
+    m, full = hist["mass_kg"][-1], hist["full_cavity_mass_kg"][-1]
+    if not (np.isfinite(m) and m > 0 and np.isfinite(full) and full > 0):
+        raise RuntimeError(f"packing: cavity mass {m * 1e3:.4g} g (full cavity {full * 1e3:.4g} g, at the end of fill "
+                           f"{hist['mass0_kg'] * 1e3:.4g} g) at t = {t:.4g} s is not physical; check the melt "
+                           "temperature (K), the flow rate (m^3/s) and the holding pressure (Pa)")
 
 
 def _solve_nonnegative(M, rhs, p_prev, gate, p_h, solid, zero, lin):
