@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from moldfiber.pipeline.config import load_config
+from moldfiber.pipeline.config import load_config, valid
 from moldfiber.solvers.calibrate.curves import load_meyer2020, read_curve_csv
 from moldfiber.solvers.calibrate.fit import FitSettings, fit_model
 from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
@@ -44,7 +44,7 @@ class DataConfig:
     ``A0`` (3x3; default each file's first row, at t = 0)."""
 
     #: Public DFS shear data set by fiber volume fraction in percent: 1, 10 or 30 (all seeds).
-    dfs_meyer2020: int | None = None
+    dfs_meyer2020: int | None = field(default=None, metadata=valid(choices=(1, 10, 30)))
     #: Folder of the DFS data (``dfs_shear_meyer2020``), relative to the calibration file; default
     #: ``$MOLDFIBER_DFS_DATA``.
     dfs_dir: str | None = None
@@ -80,15 +80,15 @@ class FitConfig:
     #: Parameter name -> ``log`` or ``linear`` search scale.
     scale: dict = field(default_factory=dict)
     #: Random seed of the optimizer.
-    seed: int = _FS.seed
+    seed: int = field(default=_FS.seed, metadata=valid(ge=0))
     #: Population size (-) of the optimizer.
-    popsize: int = _FS.popsize
+    popsize: int = field(default=_FS.popsize, metadata=valid(ge=1))
     #: Largest number (-) of optimizer generations.
-    maxiter: int = _FS.maxiter
+    maxiter: int = field(default=_FS.maxiter, metadata=valid(ge=1))
     #: Relative convergence tolerance (-) of the optimizer.
-    tol: float = _FS.tol
+    tol: float = field(default=_FS.tol, metadata=valid(gt=0, lt=1))
     #: Parameter uncertainty: ``profile`` or ``none``.
-    uncertainty: str = _FS.uncertainty
+    uncertainty: str = field(default=_FS.uncertainty, metadata=valid(choices=("profile", "none")))
     #: Fit every curve alone too.
     per_curve: bool = _FS.per_curve
 
@@ -134,19 +134,19 @@ class FlowDependentConfig:
     """``[flow_dependent]``: the shape factor and the optimizer options of both branches."""
 
     #: Fiber shape factor xi (-).
-    xi: float = 1.0
+    xi: float = field(default=1.0, metadata=valid(gt=-1, le=1))
     #: Closure approximation.
     closure: str = _FIT.closure
     #: Random seed of the optimizer.
-    seed: int = _FIT.seed
+    seed: int = field(default=_FIT.seed, metadata=valid(ge=0))
     #: Population size (-) of the optimizer.
-    popsize: int = _FIT.popsize
+    popsize: int = field(default=_FIT.popsize, metadata=valid(ge=1))
     #: Largest number (-) of optimizer generations.
-    maxiter: int = _FIT.maxiter
+    maxiter: int = field(default=_FIT.maxiter, metadata=valid(ge=1))
     #: Relative convergence tolerance (-) of the optimizer.
-    tol: float = _FIT.tol
+    tol: float = field(default=_FIT.tol, metadata=valid(gt=0, lt=1))
     #: Parameter uncertainty: ``profile`` or ``none``.
-    uncertainty: str = _FIT.uncertainty
+    uncertainty: str = field(default=_FIT.uncertainty, metadata=valid(choices=("profile", "none")))
     #: Fit every curve alone too.
     per_curve: bool = _FIT.per_curve
 

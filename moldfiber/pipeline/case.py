@@ -84,7 +84,20 @@ def _check(case):
     _check_mesh(case)
     solver = get_solver(case.numerics.solver, f"case file {path}: ")
     solver.check(case)
+    _check_temperatures(case)
     return solver
+
+
+def _check_temperatures(case):
+    """The melt temperature against the material's limits (Cross-WLF T*, no-flow and mold temperature),
+    before any mesh is built."""
+    from moldfiber.pipeline import inputs
+    from moldfiber.pipeline.thermal import check_thermal_temperatures
+
+    spec, src = inputs.viscosity_spec(case)
+    inputs.check_melt_temperature(case, spec, src)
+    if case.thermal is not None:
+        check_thermal_temperatures(case)
 
 
 def load_case(path) -> Case:

@@ -12,12 +12,12 @@ unknown key or table is an error naming it and the file. For 30 % with
 import dataclasses
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from moldfiber.pipeline.config import from_dict, load_config
+from moldfiber.pipeline.config import from_dict, load_config, valid
 from moldfiber.solvers.dem.flows import PlanarElongation, SimpleShear
 from moldfiber.post.dem_plots import (
     plot_orientation,
@@ -44,29 +44,29 @@ class DemRve:
     #: Size of the fiber region, ``[x, y, z]`` (m).
     size: list
     #: Fiber volume fraction (-).
-    volume_fraction: float
+    volume_fraction: float = field(metadata=valid(gt=0, lt=0.5))
     #: Orientation tensor of the packing (3x3, -).
     A: list
     #: Random seed of the packing.
-    seed: int = 0
+    seed: int = field(default=0, metadata=valid(ge=0))
     #: Elongation only: gap (m) between the fiber region and each y wall.
-    wall_clearance: float = 2e-4
+    wall_clearance: float = field(default=2e-4, metadata=valid(ge=0, finite=True))
     #: Smallest surface gap (m) between fibers of the packing; default the generator's.
-    min_gap: float | None = None
+    min_gap: float | None = field(default=None, metadata=valid(ge=0, finite=True))
     #: Packing method: ``sam``, ``grow`` or ``layers``.
-    method: str = "sam"
+    method: str = field(default="sam", metadata=valid(choices=_METHODS))
     #: Layers only: number of fiber layers (-).
-    n_layers: int | None = None
+    n_layers: int | None = field(default=None, metadata=valid(ge=1))
     #: Grow only: correlation length (in fiber lengths); default the generator's.
-    xi: float | None = None
+    xi: float | None = field(default=None, metadata=valid(gt=0, finite=True))
     #: Grow only: independent share (-) of a direction; default the generator's.
-    beta: float | None = None
+    beta: float | None = field(default=None, metadata=valid(ge=0, le=1))
     #: Grow only: jam recoveries (-); default the generator's.
-    max_recoveries: int | None = None
+    max_recoveries: int | None = field(default=None, metadata=valid(ge=0))
     #: Grow only: fresh starts (-); default the generator's.
-    attempts: int | None = None
+    attempts: int | None = field(default=None, metadata=valid(ge=1))
     #: Grow only: iteration cap (-); default the generator's.
-    max_iter: int | None = None
+    max_iter: int | None = field(default=None, metadata=valid(ge=1))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -74,15 +74,15 @@ class DemFlow:
     """``[flow]``: the imposed flow of the virtual test."""
 
     #: ``shear`` or ``elongation``.
-    kind: str
+    kind: str = field(metadata=valid(choices=_KINDS))
     #: Shear rate G or elongation rate e (1/s).
-    rate: float
+    rate: float = field(metadata=valid(gt=0, finite=True))
     #: Matrix viscosity (Pa s).
-    viscosity: float
+    viscosity: float = field(metadata=valid(gt=0, finite=True))
     #: Imposed strain (-): G t in shear, Hencky e t in elongation.
-    strain: float
+    strain: float = field(metadata=valid(gt=0, finite=True))
     #: Elongation only: smallest wall speed (m/s); default the flow's.
-    v_wall_min: float | None = None
+    v_wall_min: float | None = field(default=None, metadata=valid(gt=0, finite=True))
 
 
 _OUT = OutputControl()   # the one source of the output defaults
@@ -93,11 +93,11 @@ class DemOutput:
     """``[output]``: what the virtual test writes."""
 
     #: Output times (-) over the run, including 0 and the end.
-    n_out: int = _OUT.n_out
+    n_out: int = field(default=_OUT.n_out, metadata=valid(ge=2))
     #: Layers (-) in y of the layered orientation.
-    n_layers: int = _OUT.n_layers
+    n_layers: int = field(default=_OUT.n_layers, metadata=valid(ge=1))
     #: Write the fibers every k-th output (-); 0: the first and the last.
-    vtk_every: int = 0
+    vtk_every: int = field(default=0, metadata=valid(ge=0))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -6,7 +6,7 @@ import numbers
 from moldfiber.io.materials import load_material, with_orientation_sets
 from moldfiber.physics.rheology import make_viscosity
 
-__all__ = ["viscosity", "check_melt_temperature", "orientation_params", "orientation_inlet", "preset_table",
+__all__ = ["viscosity", "viscosity_spec", "check_melt_temperature", "orientation_params", "orientation_inlet", "preset_table",
            "MIN_MELT_K", "KELVIN"]
 
 #: Lowest melt temperature (K) accepted with a polymer preset: no thermoplastic melt flows below it.
@@ -22,6 +22,13 @@ def _preset_path(case):
 
 def viscosity(case):
     """The viscosity law of the case: the inline ``[material] viscosity`` table, else the preset's."""
+    spec, src = viscosity_spec(case)
+    check_melt_temperature(case, spec, src)
+    return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
+
+
+def viscosity_spec(case):
+    """(spec, source) of the case's viscosity law; its constants must be numbers."""
     mat = case.material
     spec, src = mat.viscosity, str(case.path)
     if mat.preset is not None:
@@ -35,8 +42,7 @@ def viscosity(case):
     for k, v in spec.items():   # a string is never read as a number
         if k not in ("law", "source") and (isinstance(v, bool) or not isinstance(v, numbers.Real)):
             raise ValueError(f"viscosity law in {src}: {k} must be a number (SI units), got {v!r}")
-    check_melt_temperature(case, spec, src)
-    return make_viscosity(spec, temperature=case.process.melt_temperature, source=src)
+    return spec, src
 
 
 def _celsius_hint(T):

@@ -2,7 +2,7 @@
 
 from moldfiber.pipeline.inputs import preset_table
 
-__all__ = ["thermal_settings", "thermal_summary"]
+__all__ = ["thermal_settings", "thermal_summary", "check_thermal_temperatures", "MIN_MOLD_K"]
 
 
 #: Lowest mold temperature (K) taken for Kelvin; below it the value is probably Celsius.
@@ -27,6 +27,13 @@ def _check_temperatures(case, no_flow, src):
             raise ValueError(f"{where}: [process] melt_temperature = {T:g} K is at or below the {name} "
                              f"{limit:g} K ({src if name.startswith('no') else '[thermal]'}): the melt would "
                              f"not flow{hint}")
+
+
+def check_thermal_temperatures(case):
+    """The melt temperature against the no-flow temperature of the case's thermal data and the mold's."""
+    data, src = preset_table(case, "thermal", case.thermal.material, "[thermal]")
+    nf = data.get("no_flow_temperature")
+    _check_temperatures(case, float(nf) if isinstance(nf, (int, float)) else None, src)
 
 
 def thermal_settings(case):

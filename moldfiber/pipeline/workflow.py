@@ -25,12 +25,12 @@ and ``DIR/workflow.json``: each stage's result and time.
 import dataclasses
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from moldfiber.pipeline.config import load_config
+from moldfiber.pipeline.config import load_config, valid
 
 __all__ = ["run_workflow"]
 
@@ -55,9 +55,9 @@ class WorkflowFit:
     #: Elongation branch, as ``shear``; default Folgar-Tucker.
     elongation: dict | None = None
     #: Population size (-) of the optimizer; default the fit's.
-    popsize: int | None = None
+    popsize: int | None = field(default=None, metadata=valid(ge=1))
     #: Random seed of the optimizer; default the fit's.
-    seed: int | None = None
+    seed: int | None = field(default=None, metadata=valid(ge=0))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -67,7 +67,7 @@ class WorkflowCaseTable:
     #: Case file, relative to the workflow file.
     file: str
     #: Mesh size override (m).
-    size: float | None = None
+    size: float | None = field(default=None, metadata=valid(gt=0, finite=True))
 
 
 @dataclass(frozen=True, kw_only=True)
