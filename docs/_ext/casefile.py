@@ -2,7 +2,8 @@
 
 Every TOML file moldfiber reads is loaded into frozen keyword-only dataclasses.
 This module walks them and writes one table per TOML table (key, type,
-default, description with unit) into ``docs/_generated/casefile/*.rst``.
+default, the values the loader accepts (a field's ``valid(...)`` metadata),
+description with unit) into ``docs/_generated/casefile/*.rst``.
 
 * Field descriptions come from ``#:`` comments above each field (read with
   :meth:`sphinx.pycode.ModuleAnalyzer.find_attr_docs`). Where a field has none,
@@ -293,8 +294,16 @@ def _cell(text):
     return " ".join(str(text).split()) or " "
 
 
+def valid_of(f):
+    """What the loader accepts for a field (its ``valid(...)`` metadata), or ''."""
+    v = f.metadata.get("valid")
+    text = v.text() if v is not None and hasattr(v, "text") else ""
+    return f"``{text}``" if text and "`" not in text else text
+
+
 def _list_table(rows, header):
-    lines = [".. list-table::", "   :header-rows: 1", "   :widths: 18 16 16 50", ""]
+    widths = "18 14 14 14 40" if len(header) == 5 else "18 16 16 50"
+    lines = [".. list-table::", "   :header-rows: 1", f"   :widths: {widths}", ""]
     for row in [header, *rows]:
         lines.append(f"   * - {_cell(row[0])}")
         lines.extend(f"     - {_cell(c)}" for c in row[1:])
@@ -386,10 +395,10 @@ def page(spec, strict=False, warn=_warn_default):
         for f in dataclasses.fields(cls):
             if f.name not in keys:
                 continue
-            rows.append((f"``{f.name}``", type_name(hints.get(f.name)), default_of(f),
+            rows.append((f"``{f.name}``", type_name(hints.get(f.name)), default_of(f), valid_of(f),
                          rst_safe(docs.get(f.name, ""))))
         if rows:
-            lines += _list_table(rows, ("key", "type", "default", "description (unit)"))
+            lines += _list_table(rows, ("key", "type", "default", "valid", "description (unit)"))
         else:
             lines += ["No keys of its own: its sub-tables follow.", ""]
         lines += [f"Dataclass: :class:`{cls.__module__}.{cls.__qualname__}`.", ""]
