@@ -237,8 +237,8 @@ def load_config(path, schema_cls, *, kind="case file") -> Loaded:
     FileNotFoundError
         The file does not exist.
     ConfigError
-        (a ``ValueError``) unknown or missing keys and tables, values of the wrong type; the
-        message names the key, the table and the file.
+        (a ``ValueError``) unknown or missing keys and tables, values of the wrong type or outside a
+        field's ``valid(...)``; the message names the key, the table, the value and the file.
     """
     path = Path(path)
     if not path.exists():

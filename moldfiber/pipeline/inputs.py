@@ -70,6 +70,10 @@ def orientation_params(case):
     (a ``material`` key, given or defaulted, is replaced by that file's sets)."""
     o = case.orientation
     params = dict(o.params)
+    for k, v in params.items():   # a string is never read as a number
+        if k != "material" and not isinstance(v, (dict, list)) and (isinstance(v, bool)
+                                                                    or not isinstance(v, numbers.Real)):
+            raise ValueError(f"case file {case.path}: [orientation] params {k} must be a number (-), got {v!r}")
     if o.model == "flow_dependent" and not {"shear", "elongation", "material"} & params.keys():
         if case.material.preset is None:
             raise ValueError(f"case file {case.path}: [orientation] model flow_dependent needs params "
