@@ -174,6 +174,15 @@ def test_packing_mass_must_stay_physical():
         _check_physical({"mass_kg": [-94.2e-3], "full_cavity_mass_kg": [2.2e-3], "mass0_kg": 2.16e-3}, 0.1)
 
 
+def test_packing_at_absurd_inputs_fails_with_a_clear_error(tmp_path):
+    path = _case(tmp_path, material='preset = "pbt_gf30"\n', process="flow_rate = 1.0e3\nmelt_temperature = 5000.0")
+    path.write_text(path.read_text() + THERMAL.format(mold=353.15)
+                    + "[packing]\npressure_profile = [[0.0, 4.0e7], [3.0, 4.0e7]]\nsteps = 5\n")
+    with pytest.raises(RuntimeError, match=r"packing: cavity mass at the end of fill \S+ g is not physical: "
+                                           r"the Tait density at the melt temperature 5000 K"):
+        run_case(path, tmp_path / "out", progress=False)
+
+
 # ------------------------------------------------------------------ probes and mesh size (after meshing)
 
 

@@ -150,6 +150,10 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
         return float(np.sum(state.area[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
 
     hist["mass0_kg"] = mass()
+    if not (np.isfinite(hist["mass0_kg"]) and hist["mass0_kg"] > 0):
+        raise RuntimeError(f"packing: cavity mass at the end of fill {hist['mass0_kg'] * 1e3:.4g} g is not physical: "
+                           f"the Tait density at the melt temperature {state.proc.melt_temperature:g} K is outside "
+                           "the pvT data's range; check the melt temperature (K)")
     m_in = hist["mass0_kg"]
     from tqdm import tqdm
 
