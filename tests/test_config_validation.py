@@ -207,6 +207,15 @@ def test_a_mesh_size_larger_than_the_part_is_an_error(tmp_path, size):
         run_case(path, tmp_path / "out", progress=False)
 
 
+def test_a_mesh_size_larger_than_the_disk_is_an_error(tmp_path):
+    text = (ROOT / "cases" / "disk.toml").read_text().replace('"../meshes/disk.py"',
+                                                             f'"{(ROOT / "meshes" / "disk.py").as_posix()}"')
+    path = tmp_path / "disk.toml"
+    path.write_text(re.sub(r"(?m)^params = \{ size = [^,]+,", "params = { size = 0.2,", text))
+    with pytest.raises(ValueError, match=r"\[mesh\] params size = 0\.2 m is too coarse for the part \(extent "):
+        run_case(path, tmp_path / "out", progress=False)
+
+
 # ------------------------------------------------------------------ plausibility warnings
 
 
