@@ -22,6 +22,8 @@ is refused, and so is one that holds the files of another run unless
 
 import dataclasses
 import logging
+import math
+import numbers
 from pathlib import Path
 
 from moldfiber.pipeline import run_folder
@@ -46,6 +48,25 @@ __all__ = ["Case", "MeshConfig", "MaterialConfig", "ProcessConfig", "NumericsCon
            "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "load_case", "run_case"]
 
 
+def _is_number(v):
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _check_mesh(case):
+    """The free tables of ``[mesh]``: element sizes numbers > 0 (m), other numbers finite and >= 0,
+    thicknesses numbers > 0 (m); a string is never read as a number."""
+    where = f"case file {case.path}: [mesh]"
+    for k, v in case.mesh.params.items():
+        if k == "size" or k.startswith("size_"):
+            if not (_is_number(v) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{where} params {k} must be a number > 0 (element size, m), got {v!r}")
+        elif _is_number(v) and not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"{where} params {k} must be finite and >= 0 (a length, m), got {v!r}")
+    for k, v in case.mesh.thickness.items():
+        if not (_is_number(v) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{where} thickness {k} must be a number > 0 (full gap, m), got {v!r}")
+
+
 def _check(case):
     """The checks across tables that the schema cannot express, then the solver's own."""
     path, pr = case.path, case.process
@@ -63,8 +84,10 @@ def _check(case):
             raise ValueError(f"case file {path}: [packing] needs a [thermal] table (cooling and pvT of the melt)")
         if case.packing.pressure_profile is None:
             raise ValueError(f"case file {path}: [packing] needs pressure_profile = [[t_s, p_Pa], ...]")
+    _check_mesh(case)
     solver = get_solver(case.numerics.solver, f"case file {path}: ")
     solver.check(case)
+    _check_temperatures(case)
     return solver
 
 
@@ -92,6 +115,18 @@ def _check_injection(path, pr):
                 np.any(arr < 0) or any(isinstance(x, bool) for r in prof for x in np.ravel(r)):
             raise ValueError(f"case file {path}: [process] flow_rate_profile = {prof!r} must be "
                              "[[t_s, Q_m3s], ...]: pairs of finite numbers >= 0 (s, m^3/s)")
+
+
+def _check_temperatures(case):
+    """The melt temperature against the material's limits (Cross-WLF T*, no-flow and mold temperature),
+    before any mesh is built."""
+    from moldfiber.pipeline import inputs
+    from moldfiber.pipeline.thermal import check_thermal_temperatures
+
+    spec, src = inputs.viscosity_spec(case)
+    inputs.check_melt_temperature(case, spec, src)
+    if case.thermal is not None:
+        check_thermal_temperatures(case)
 
 
 def load_case(path) -> Case:
