@@ -152,13 +152,15 @@ def test_input_a_folder(tmp_path, capsys, command, kind):
 
 def test_mesh_size_zero(tmp_path, capsys):
     f = write_case(tmp_path, params='{ size = 0.0, L = 0.1, W = 0.01 }')
+    # the case loader checks the element size before the mesh script runs
     one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"],
-                   re.escape(str(STRIP)), r"parameter size = 0\.0", r"> 0")
+                   re.escape(f"case file {f}"), r"\[mesh\] params size must be a number > 0", r"got 0\.0")
 
 
 def test_mesh_size_inf(tmp_path, capsys):
     f = write_case(tmp_path, params='{ size = inf }')
-    one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"], re.escape(str(STRIP)), r"size = inf")
+    one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"], re.escape(f"case file {f}"),
+                   r"\[mesh\] params size must be a number > 0", r"got inf")
 
 
 def test_misspelt_mesh_parameter_lists_the_valid_ones(tmp_path, capsys):
@@ -169,8 +171,8 @@ def test_misspelt_mesh_parameter_lists_the_valid_ones(tmp_path, capsys):
 
 def test_mesh_size_a_string_names_the_type(tmp_path, capsys):
     f = write_case(tmp_path, params='{ size = "2.5e-3" }')
-    one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"], re.escape(str(STRIP)),
-                   r"parameter 'size' must be a number", r"got a string '2\.5e-3'")
+    one_line_error(capsys, 2, ["run", f, "--out", tmp_path / "o"], re.escape(f"case file {f}"),
+                   r"\[mesh\] params size must be a number", r"got '2\.5e-3'")
 
 
 def test_mesh_string_parameter_given_a_number(tmp_path, capsys):
@@ -332,7 +334,8 @@ def test_compare_models_checks_the_case_mesh_first(tmp_path, capsys, monkeypatch
     ref = tmp_path / "mid.csv"
     write_orientation_profile(ref, np.linspace(-0.5, 0.5, 5), eigenvalues=np.tile([0.6, 0.3, 0.1], (5, 1)),
                               metadata={"position": "mid"})
-    one_line_error(capsys, 2, ["compare", "--models", case, ref, "--out", tmp_path / "t8"], r"size = 0\.0")
+    one_line_error(capsys, 2, ["compare", "--models", case, ref, "--out", tmp_path / "t8"],
+                   r"\[mesh\] params size must be a number > 0", r"got 0\.0")
 
 
 def test_verbose_adds_the_traceback_of_an_expected_failure(tmp_path, capsys):
@@ -355,3 +358,14 @@ def test_check_script_params_takes_numpy_values():
 
     check_script_params(STRIP, {"size": np.float64(4e-3), "structured": np.bool_(True),
                                 "arrangement": np.str_("Right"), "L": 1})
+
+
+@pytest.mark.parametrize("size, pattern", [(0.0, r"size = 0\.0"), (float("inf"), r"size = inf"),
+                                           ("2.5e-3", r"parameter 'size' must be a number")])
+def test_mesh_script_checks_its_parameters_when_called_directly(size, pattern):
+    """Beside the case loader's check, the mesh loader names the script for a bad size (Python API)."""
+    from moldfiber.io.mesh import load_mesh
+
+    with pytest.raises(ValueError, match=pattern) as info:
+        load_mesh(STRIP, params={"size": size})
+    assert str(STRIP) in str(info.value)
