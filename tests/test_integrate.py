@@ -214,3 +214,28 @@ def test_steady_tol_skips_only_steady_points(rng):
     assert info["steady_points"] == 2
     assert np.array_equal(A[0], A0[0])
     assert np.max(np.abs(A - ref)) < 1e-9
+
+
+@pytest.mark.parametrize("closure", ["orf", "ibof", "hybrid", "orw3", "quadratic"])
+def test_strong_alignment_closures_do_not_burn_the_step_budget(closure):
+    """Folgar-Tucker (CI 0.0019) in planar elongation to strain 20 with every fitted closure.
+
+    ORF is not realizable near a unidirectional A: its rate pushes an eigenvalue
+    below zero at every step. ``dopri5`` must project and go on with a few hundred
+    steps (not stop at max_steps) and agree with fixed-step rk4, which reaches
+    diag(1, 0, 0).
+    """
+    import warnings
+    kw = {"model": "folgar_tucker", "CI": 0.0019, "xi": 1.0, "closure": closure}
+    L = planar_elongation(1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        A, info = integrate(np.eye(3) / 3.0, L, 10.0, max_steps=2000, return_info=True, **kw)
+        ref = integrate(np.eye(3) / 3.0, L, 10.0, method="rk4", n_steps=4000, **kw)
+    assert info["steps_total"] + info["rejected_total"] < 1000, info
+    assert np.abs(A - ref).max() < 1e-4, (closure, np.diag(A), np.diag(ref))
+    assert A[0, 0] > 0.98 and np.linalg.eigvalsh(A).min() >= -1e-10
+    if closure == "orf":
+        assert np.allclose(A, np.diag([1.0, 0.0, 0.0]), atol=1e-8)
+        with pytest.warns(RuntimeWarning, match="projected back to realizable .*closure 'orf'"):
+            integrate(np.eye(3) / 3.0, L, 10.0, **kw)

@@ -31,7 +31,64 @@ A_BAD = {
     "shape (4, 3)": (np.ones((4, 3)) / 3.0, r"{A} must have shape .*got \(4, 3\)"),
     "NaN": (np.where(np.eye(3) > 0, np.nan, 0.0), r"{A} contains NaN"),
     "inf": (np.diag([np.inf, 0.0, 0.0]), r"{A} contains NaN or inf"),
+    "eigenvalue -0.1": (np.diag([0.6, 0.5, -0.1]), r"{A} is not realizable: 1 tensor\(s\) .*smallest -0\.1"),
+    "off-diagonal non-realizable": (np.array([[0.5, 0.6, 0.0], [0.6, 0.5, 0.0], [0.0, 0.0, 0.0]]),
+                                     r"{A} is not realizable"),
 }
+
+
+def test_non_realizable_in_a_field_names_its_index(rng):
+    A = np.broadcast_to(A_ISO, (4, 5, 3, 3)).copy()
+    A[2, 3] = np.diag([0.6, 0.5, -0.1])
+    with pytest.raises(ValueError, match=r"smallest -0\.1 at index \(2, 3\)"):
+        rate(A, L_SHEAR, **PARD_RSC)
+
+
+def test_realizable_boundary_accepted():
+    """Unidirectional and planar tensors (zero eigenvalues, round-off below zero) are realizable."""
+    p = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    for A in (np.outer(p, p), np.diag([0.5, 0.5, 0.0]), np.diag([1.0, 0.0, 0.0])):
+        assert np.all(np.isfinite(rate(A, L_SHEAR, **PARD_RSC)))
+        integrate(A, L_SHEAR, 0.1, **PARD_RSC)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float16])
+def test_low_precision_input_computed_in_float64(rng, dtype):
+    """A float32 tensor fails a float64 trace tolerance by round-off only: accepted, computed in float64."""
+    from conftest import random_orientation
+    A = random_orientation(rng, 20)
+    Alow = A.astype(dtype)
+    assert np.abs(np.trace(Alow.astype(float), axis1=1, axis2=2) - 1.0).max() > 1e-8  # the probe
+    r = rate(Alow, L_SHEAR, **PARD_RSC)
+    assert r.dtype == np.float64
+    ref = rate(Alow.astype(float) / np.trace(Alow.astype(float), axis1=1, axis2=2)[:, None, None],
+               L_SHEAR, **PARD_RSC)
+    assert np.abs(r - ref).max() < 20 * np.finfo(dtype).eps
+    out = integrate(Alow, L_SHEAR, 0.5, **PARD_RSC)
+    assert out.dtype == np.float64
+    assert np.abs(np.trace(out, axis1=1, axis2=2) - 1.0).max() < 1e-12
+
+
+def test_low_precision_tolerance_still_catches_real_errors():
+    with pytest.raises(ValueError, match="trace of A is not 1"):
+        rate(np.diag([0.5, 0.3, 0.3]).astype(np.float32), L_SHEAR, **PARD_RSC)
+    with pytest.raises(ValueError, match="A is not realizable"):
+        rate(np.diag([0.6, 0.5, -0.1]).astype(np.float32), L_SHEAR, **PARD_RSC)
+
+
+def test_compiled_check_agrees_with_numpy_twin(rng):
+    """The one-pass compiled check flags the same tensors as the numpy eigenvalue check."""
+    from moldfiber.physics.tensors import _defects
+    from conftest import random_orientation
+    A = random_orientation(rng, 400)
+    lam, R = np.linalg.eigh(A)
+    lam = lam + rng.uniform(-0.05, 0.01, size=lam.shape) * (rng.random((400, 1)) < 0.5)
+    lam /= lam.sum(axis=1, keepdims=True)
+    B = np.einsum("nik,nk,njk->nij", R, lam, R)
+    expect = np.linalg.eigvalsh(B)[:, 0] < -1e-8
+    got = np.array([_defects(np.ascontiguousarray(b[None]), 1e-8)[3] > 0 for b in B])
+    assert expect.any() and (~expect).any()
+    assert np.array_equal(got, expect)
 
 
 @pytest.mark.parametrize("case", list(A_BAD))

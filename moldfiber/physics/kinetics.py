@@ -72,7 +72,9 @@ def rate(A, L, *, model, closure="ibof", backend="numba", **params):
     Parameters
     ----------
     A : array_like (..., 3, 3)
-        Orientation tensors: symmetric, trace 1.
+        Orientation tensors: symmetric, trace 1 and realizable (eigenvalues >= 0):
+        ``ValueError`` otherwise, with a tolerance of 1e-8 widened to the precision
+        of a float32 (or other low-precision) input.
     L : array_like (..., 3, 3) or (3, 3)
         Velocity gradients ``L[..., i, j] = du_i/dx_j`` in 1/s; broadcast against A.
     model : str
@@ -89,9 +91,16 @@ def rate(A, L, *, model, closure="ibof", backend="numba", **params):
 
     Returns
     -------
-    ndarray (..., 3, 3), symmetric, traceless.
+    ndarray (..., 3, 3), symmetric, traceless, always float64 (the rate is
+    computed in float64 whatever the input dtype).
+
+    Notes
+    -----
+    The realizability check is a closed form on the invariants (a few vectorized
+    numpy passes), cheap beside the rate itself; a non-realizable A would give a
+    rate with no physical meaning and, in an integration, a diverging one.
     """
-    A = check_orientation_tensor(A)
+    A = check_orientation_tensor(A, realizable=True)
     L = check_velocity_gradient(L)
     kin = resolve(model, closure, **params)
     if backend == "numpy":

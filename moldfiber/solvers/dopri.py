@@ -20,7 +20,7 @@ from moldfiber.jit import jit
 from moldfiber.physics.kernels import NWORK, rate_point
 from moldfiber.physics.tensors import realize_point
 
-__all__ = ["DP_C", "DP_A", "DP_E", "dopri_trial", "dopri_factor", "dopri_point", "dopri_work"]
+__all__ = ["DP_C", "DP_A", "DP_E", "dopri_trial", "projected_error", "dopri_factor", "dopri_point", "dopri_work"]
 
 #: Nodes ``c_s`` of the Dormand-Prince 5(4) tableau (7 stages, first same as last).
 DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
@@ -64,6 +64,40 @@ def dopri_trial(y, h, Lm, P, closure, flowdep, rtol, atol, K, yt, wk, lam, R):
             if not v <= err:  # also catches NaN, which max() would drop
                 err = v
     return err if np.isfinite(err) else 1e10
+
+
+@jit
+def projected_error(y, yt, K, h, rtol, atol, tol_real, err, wk, lam, R):
+    """Scaled error of a trial whose solution leaves the realizable set, measured after projection.
+
+    A closure that is not realizable at strong alignment (ORF near a unidirectional
+    A) pushes an eigenvalue below zero at every step, and its rate jumps where two
+    small eigenvalues swap order, so the raw error estimate stays large however
+    small the step. What the integrator keeps is the projected solution: if the
+    5th- or the embedded 4th-order solution is projected, the error is the
+    difference of the two projected solutions (else ``err`` is returned).
+    ``wk`` (3, 3, 3) is scratch (its contents are overwritten).
+    """
+    y5 = wk[1]
+    y4 = wk[2]
+    for i in range(3):
+        for j in range(3):
+            e = 0.0
+            for q in range(7):
+                e += DP_E[q] * K[q, i, j]
+            y5[i, j] = yt[i, j]
+            y4[i, j] = yt[i, j] - h * e
+    p5 = realize_point(y5, tol_real, lam, R, wk[0])
+    p4 = realize_point(y4, tol_real, lam, R, wk[0])
+    if not (p5 or p4):
+        return err
+    out = 0.0
+    for i in range(3):
+        for j in range(i, 3):
+            v = abs(y5[i, j] - y4[i, j]) / (atol + rtol * max(abs(y[i, j]), abs(y5[i, j])))
+            if not v <= out:
+                out = v
+    return out if np.isfinite(out) else 1e10
 
 
 @jit
@@ -126,6 +160,8 @@ def dopri_point(y, K, Lm, P, closure, flowdep, t_end, rtol, atol, realize, tol_r
         if t + h >= t_end:
             h = t_end - t
         err = dopri_trial(y, h, Lm, P, closure, flowdep, rtol, atol, K, yt, wk, lam, R)
+        if err > 1.0 and realize:
+            err = projected_error(y, yt, K, h, rtol, atol, tol_real, err, wk, lam, R)
         if err <= 1.0:
             tn = t_end if h >= t_end - t else t + h
             # cubic Hermite between (t, y, K0) and (tn, yt, K6) for the output times inside

@@ -149,7 +149,9 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
     Parameters
     ----------
     A0 : array_like (..., 3, 3)
-        Initial orientation tensors (symmetric, trace 1).
+        Initial orientation tensors: symmetric, trace 1, realizable (eigenvalues
+        >= 0); checked as for :func:`moldfiber.physics.rate` (tolerance 1e-8,
+        widened to the precision of a float32 input).
     L : array_like (..., 3, 3) or (3, 3), or callable ``L(t)``
         Velocity gradient in 1/s, ``L[..., i, j] = du_i/dx_j``; a callable
         returns an array of the same kind at time ``t`` (s).
@@ -175,9 +177,19 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
 
     Returns
     -------
-    A : ndarray (..., 3, 3) at ``t_end`` (and ``info`` if ``return_info``).
+    A : ndarray (..., 3, 3) at ``t_end``, float64 whatever the input dtype (the
+    integration runs in float64); and ``info`` if ``return_info``.
+
+    Notes
+    -----
+    A closure that is not realizable at strong alignment (ORF, and others near a
+    unidirectional A) pushes an eigenvalue below zero at every step there; the
+    solution is projected back after each accepted step and ``dopri5`` measures
+    the error of the projected solutions, so such steps do not shrink the step
+    size or use up ``max_steps``. The projections are counted in ``info`` and a
+    warning names the closure.
     """
-    A0 = check_orientation_tensor(A0, name="A0")
+    A0 = check_orientation_tensor(A0, name="A0", realizable=True)
     if method not in INTEGRATORS:
         raise ValueError(f"unknown integrator {method!r}; valid integrators: {', '.join(INTEGRATORS)}")
     t_end = float(t_end)
@@ -236,7 +248,9 @@ def integrate(A0, L, t_end, *, model, closure="ibof", rtol=1e-8, atol=1e-10, met
     n_proj = int(counts.sum())
     if n_proj:
         warnings.warn(f"{n_proj} step(s) left an orientation tensor with an eigenvalue below "
-                      f"-{realizability_tol:g}; projected back to realizable", RuntimeWarning, stacklevel=2)
+                      f"-{realizability_tol:g}; projected back to realizable (model "
+                      f"{kin.model!r}, closure {kin.closure_name!r})",
+                      RuntimeWarning, stacklevel=2)
     info.update(projections=n_proj, wall_time_s=time.perf_counter() - t0)
     A = y.reshape(shape + (3, 3))
     return (A, info) if return_info else A
