@@ -230,3 +230,36 @@ def test_undetermined_parameter_is_flagged(rng):
     u = r.uncertainty["CI"]
     assert u["lower_at_bound"] and u["lower"] == pytest.approx(1e-7) and not u["upper_at_bound"]
     assert u["upper"] < 1e-3
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_curve_without_data_after_t0_is_an_error(n):
+    """A one-row curve (t = 0 only) fits anything with rms 0: refused, naming the curve and its count."""
+    c = synthetic("folgar_tucker", {"CI": 0.01}, t_end=1.0, n=n, name="short")
+    with pytest.raises(ValueError, match=f"curve 'short' has {n - 1} data point\\(s\\) after t = 0 "
+                                         f"\\({n} in all\\); a fit needs at least 3"):
+        fit_model([c], "folgar_tucker", {"CI": (1e-4, 0.1)})
+    with pytest.raises(ValueError, match="min_points must be >= 1"):
+        FitSettings(min_points=0)
+
+
+def test_parameter_at_its_bound_warns_and_is_reported(tmp_path, rng):
+    """CI = 0.05 with bounds (1e-4, 0.01): the fit ends on the upper bound, a FitWarning says so."""
+    from moldfiber.solvers.calibrate import FitWarning
+    c = synthetic("folgar_tucker", {"CI": 0.05}, t_end=10.0, n=21)
+    with pytest.warns(FitWarning, match="CI = 0.01 is at its upper bound 0.01"):
+        r = fit_model([c], "folgar_tucker", {"CI": (1e-4, 0.01)}, settings=FitSettings(popsize=6, n_profile=3))
+    assert any("at its upper bound" in w for w in r.warnings)
+    assert any("profile interval of CI reaches its upper bound" in w for w in r.warnings)
+    files = write_outputs(tmp_path, r, [c])
+    from pathlib import Path
+    assert json.loads(Path(files["json"]).read_text())["warnings"] == r.warnings
+
+
+def test_well_determined_fit_has_no_warnings(rng):
+    import warnings
+    c = synthetic("folgar_tucker", {"CI": 0.01}, t_end=10.0, n=21)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        r = fit_model([c], "folgar_tucker", {"CI": (1e-4, 0.1)}, settings=FitSettings(popsize=6, n_profile=3))
+    assert r.warnings == [] and r.params["CI"] == pytest.approx(0.01, rel=1e-3)

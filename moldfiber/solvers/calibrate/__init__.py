@@ -19,11 +19,11 @@ from moldfiber.solvers.calibrate.curves import (
     shape_factor_of,
     zhang_aspect_ratio,
 )
-from moldfiber.solvers.calibrate.fit import FitResult, FitSettings, fit_model
+from moldfiber.solvers.calibrate.fit import FitResult, FitSettings, FitWarning, fit_model
 from moldfiber.solvers.calibrate.objective import DEFAULT_COMPONENTS, Objective
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
-__all__ = ["fit_model", "fit_flow_dependent", "FitResult", "FitSettings", "Objective", "Curve", "make_curve",
-           "read_curve_csv", "load_meyer2020", "zhang_aspect_ratio", "shape_factor_of", "MEYER2020_XI", "SHEAR_YX",
+__all__ = ["fit_model", "fit_flow_dependent", "FitResult", "FitSettings", "FitWarning", "Objective", "Curve",
+           "make_curve", "read_curve_csv", "load_meyer2020", "zhang_aspect_ratio", "shape_factor_of", "MEYER2020_XI", "SHEAR_YX",
            "DEFAULT_COMPONENTS",
            ]

@@ -27,6 +27,7 @@ doi:10.1023/A:1008202821328.
 """
 
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -37,7 +38,14 @@ from moldfiber.solvers.calibrate.local import Space, polish as _polish
 from moldfiber.solvers.calibrate.objective import Objective
 from moldfiber.solvers.calibrate.profile import n_eff as _n_eff, profile as _profile
 
-__all__ = ["fit_model", "FitResult", "FitSettings"]
+__all__ = ["fit_model", "FitResult", "FitSettings", "FitWarning"]
+
+#: Relative distance (-) from a bound within which a fitted value counts as sitting on it.
+BOUND_RTOL = 1e-6
+
+
+class FitWarning(UserWarning):
+    """A fit that ran but that the data do not determine (a parameter on its bound, an open interval)."""
 
 _LOG_DEFAULT = ("CI", "b1")
 
@@ -66,8 +74,12 @@ class FitSettings:
     rtol: float = 1e-7
     #: Absolute integration tolerance of the model's A(t) (-, A is dimensionless).
     atol: float = 1e-9
+    #: Fewest data points after t = 0 every curve must have (-); fewer cannot constrain a fit.
+    min_points: int = 3
 
     def __post_init__(self):
+        if int(self.min_points) < 1:
+            raise ValueError(f"min_points must be >= 1 data point after t = 0, got {self.min_points}")
         if self.uncertainty not in ("profile", None):
             raise ValueError(f"uncertainty must be 'profile' or None, got {self.uncertainty!r}")
         if int(self.n_profile) < 2:
@@ -84,7 +96,9 @@ class FitResult:
     reaches a bound) and, with ``per_curve``, ``curve_mean``/``curve_std``/``curve_sem``
     over the curves fitted alone; ``n_evals`` parameter sets integrated (each over all
     curves; curves sharing A0 and L share one integration), ``n_batches`` batched
-    kernel calls, ``wall_time_s`` and ``kernel_time_s`` (integration only) in s.
+    kernel calls, ``wall_time_s`` and ``kernel_time_s`` (integration only) in s;
+    ``warnings`` the messages of the :class:`FitWarning` s the fit issued (a parameter
+    at its bound, a profile interval reaching a bound), also in the JSON report.
     """
 
     model: str
@@ -106,6 +120,7 @@ class FitResult:
     weights: list
     per_curve: list = field(default_factory=list)
     profiles: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -186,11 +201,25 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
     Returns
     -------
     FitResult
+
+    Raises
+    ------
+    ValueError
+        For a curve with fewer than ``settings.min_points`` data points after t = 0
+        (the data must constrain the fit), and for invalid models, bounds or names.
+
+    Warns
+    -----
+    FitWarning
+        When a fitted value ends within ``BOUND_RTOL`` of a bound or its profile
+        interval reaches a bound (the data do not determine it there); the messages
+        are also kept in ``FitResult.warnings``.
     """
     t0 = time.perf_counter()
     s = settings
     fixed = dict(fixed or {})
     name, bounds, log = _check(model, fit, fixed, scale)
+    _check_data(curves, name, int(s.min_points))
     names = tuple(fit)
     obj = Objective(curves, name, names, fixed, closure, components, weights, s.rtol, s.atol)
     space = Space(names, bounds, log)
@@ -231,6 +260,9 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
             v = np.array([r["params"][p] for r in per])
             unc.setdefault(p, {}).update(curve_mean=float(v.mean()), curve_std=float(v.std(ddof=1)),
                                          curve_sem=float(v.std(ddof=1) / np.sqrt(v.size)))
+    notes = _bound_warnings(name, params, bounds, unc)
+    for msg in notes:
+        warnings.warn(msg, FitWarning, stacklevel=2)
     return FitResult(model=name, closure=obj.closure, params=params, fixed=fixed, bounds=bounds,
                      scale={p: "log" if log[p] else "linear" for p in names}, objective=J, rms=float(np.sqrt(J)),
                      uncertainty=unc, n_evals=obj.n_evals, n_batches=obj.n_calls,
@@ -239,7 +271,37 @@ def fit_model(curves, model, fit, *, fixed=None, closure="ibof", components=None
                                 "de_evals": n_de, "de_generations": int(de.nit), "de_message": str(de.message),
                                 "seed": s.seed, "popsize": s.popsize, "tol": s.tol},
                      curves=[c.name for c in curves], components=list(obj.components), weights=obj.w.tolist(),
-                     per_curve=per, profiles=profiles)
+                     per_curve=per, profiles=profiles, warnings=notes)
+
+
+def _check_data(curves, model, need):
+    """Every curve needs ``need`` points after t = 0: a curve of its initial state alone fits anything."""
+    curves = list(curves)
+    if not curves:
+        raise ValueError(f"fit of model {model!r}: no curves to fit")
+    for c in curves:
+        n = int(np.sum(np.asarray(c.times) > 0.0))
+        if n < need:
+            raise ValueError(f"fit of model {model!r}: curve {c.name!r} has {n} data point(s) after t = 0 "
+                             f"({np.asarray(c.times).size} in all); a fit needs at least {need} per curve to "
+                             "constrain the parameters: give longer curves (or lower min_points)")
+
+
+def _bound_warnings(model, params, bounds, unc):
+    notes = []
+    for p, x in params.items():
+        lo, hi = bounds[p]
+        for side, b in (("lower", lo), ("upper", hi)):
+            if abs(x - b) <= BOUND_RTOL * (abs(b) if b != 0.0 else hi - lo):
+                notes.append(f"fit of model {model!r}: {p} = {x:.6g} is at its {side} bound {b:g}: the optimum may "
+                             "lie outside the bounds; widen them or fix the parameter")
+        u = unc.get(p, {})
+        open_sides = [side for side in ("lower", "upper") if u.get(f"{side}_at_bound")]
+        if open_sides:
+            notes.append(f"fit of model {model!r}: the profile interval of {p} reaches its "
+                         f"{' and '.join(open_sides)} bound{'s' if len(open_sides) > 1 else ''} ({u['lower']:.4g}, {u['upper']:.4g}): the data do "
+                         f"not determine {p} there")
+    return notes
 
 
 def _eval_chunk(obj, X):
