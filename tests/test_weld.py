@@ -125,3 +125,45 @@ def test_housing_weld_lines_behind_each_hole():
         # ... and none in front of the holes, where the front splits
         ahead = (xy[:, 0] < cx) & (xy[:, 0] > cx - r - 0.012) & (np.abs(xy[:, 1] - cy) < r)
         assert not ahead.any(), (cx, cy)
+
+
+def _fill_only(name, size):
+    """Fill time of a shipped case at mesh ``size`` (m): fill only, no orientation."""
+    from moldfiber.pipeline.case import load_case
+    from moldfiber.solvers.hele_shaw import FillSettings, fill
+    from moldfiber.io.materials import load_material
+    from moldfiber.io.mesh import load_mesh
+    from moldfiber.physics.rheology import make_viscosity
+
+    case = load_case(Path(__file__).resolve().parents[1] / "cases" / f"{name}.toml")
+    params = dict(case.mesh.params)
+    if size is not None:
+        params["size"] = size
+    cav = load_mesh(case.mesh.file, params=params, thickness=case.mesh.thickness)
+    law = case.material.viscosity or load_material(case.material.preset)["viscosity"]
+    visc = make_viscosity(law, temperature=case.process.melt_temperature)
+    res = fill(cav, visc, flow_rate=case.process.flow_rate, settings=FillSettings(kinematics=False))
+    return cav.mesh.p.T, cav.mesh.t.T, res.fill_time
+
+
+# the shipped size (None), the sizes the case files name, and a coarser one
+@pytest.mark.parametrize("name,size", [("plate", None), ("plate", 1.0e-3), ("plate", 2.0e-3), ("plate", 4.0e-3),
+                                       ("disk", None), ("disk", 4.0e-3)])
+def test_one_expanding_front_gives_no_weld_or_meld_line(name, size):
+    """The tab-gated plate and the centre-gated disk fill with one front: it leaves the gate, fans
+    out, touches the side walls and runs into the corners, but never meets another front."""
+    p, tri, tf = _fill_only(name, size)
+    assert np.isfinite(tf).all()
+    theta, weld = weld_lines(p, tri, tf)
+    met = np.isfinite(theta)
+    assert not met.any() and not weld.any(), (met.sum(), weld.sum(), (p[met] * 1e3).round(1).tolist()[:10])
+
+
+def test_front_bending_along_a_wall_is_not_a_meeting():
+    """One front from a point gate at the middle of one edge sweeps along the side walls."""
+    p, tri = _rect_mesh(0.02, 0.015, 1.0e-3)
+    tf = np.hypot(p[:, 0] + 0.02, p[:, 1]) / 0.1
+    theta, weld = weld_lines(p, tri, tf)
+    assert not np.isfinite(theta).any() and not weld.any()
+    with pytest.raises(ValueError, match="side_deg"):
+        weld_lines(p, tri, tf, side_deg=200.0)

@@ -7,7 +7,15 @@ on a meeting line the two sides cancel and the node has no direction of its
 own). Node ``i`` is where fronts meet when two of its neighbours ``j``,
 ``l`` filled before it, their fronts head for it (``d_j . (x_i - x_j) > 0``)
 and converge (``(x_l - x_j) . (d_j - d_l) > 0``: a front that fans out from a
-gate diverges), from directions at an angle ``beta`` to each other. They meet
+gate diverges), from directions at an angle ``beta`` to each other, and they
+lie on opposite sides of it (the angle ``j - i - l`` at least ``side_deg``,
+default 90 deg), so that ``i`` is a ridge of the fill time between two fronts:
+one front that bends (at a gate's exit, along a wall, into a corner) has all
+its earlier neighbours behind the node. A node on a wall of the cavity
+(an edge of one triangle only) is a front of its neighbours only on that wall:
+a wall node's control volume is half that of an interior node, so the
+discrete front runs ahead along the wall, and the interior row beside it would
+look like a meeting with it. They meet
 there with the **meeting angle** ``theta = 180 deg - beta`` (the largest
 ``beta`` over such pairs): 0 deg head-on, 180 deg for one front (the
 convention of Moldex3D and of the usual weld/meld definition). A meeting
@@ -30,21 +38,26 @@ WELD_ANGLE_DEG = 135.0
 
 
 @jit
-def _meeting(nb_ptr, nb, x, tf, d, ok, cos_min, out):
+def _meeting(nb_ptr, nb, x, tf, d, ok, wall, cos_min, cos_side, out):
     n = nb_ptr.size - 1
     for i in range(n):
         best = 2.0
         for a in range(nb_ptr[i], nb_ptr[i + 1]):
             j = nb[a]
-            if not (ok[j] and tf[j] < tf[i]):
+            if not (ok[j] and tf[j] < tf[i]) or (wall[j] and not wall[i]):
                 continue
             if d[j, 0] * (x[i, 0] - x[j, 0]) + d[j, 1] * (x[i, 1] - x[j, 1]) <= 0.0:
                 continue
             for b in range(a + 1, nb_ptr[i + 1]):
                 m = nb[b]
-                if not (ok[m] and tf[m] < tf[i]):
+                if not (ok[m] and tf[m] < tf[i]) or (wall[m] and not wall[i]):
                     continue
                 if d[m, 0] * (x[i, 0] - x[m, 0]) + d[m, 1] * (x[i, 1] - x[m, 1]) <= 0.0:
+                    continue
+                # the two fronts come from opposite sides of i: i is a ridge of the fill time between them
+                ux, uy = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1]
+                vx, vy = x[m, 0] - x[i, 0], x[m, 1] - x[i, 1]
+                if ux * vx + uy * vy > cos_side * np.sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)):
                     continue
                 conv = (x[m, 0] - x[j, 0]) * (d[j, 0] - d[m, 0]) + (x[m, 1] - x[j, 1]) * (d[j, 1] - d[m, 1])
                 c = d[j, 0] * d[m, 0] + d[j, 1] * d[m, 1]
@@ -54,7 +67,7 @@ def _meeting(nb_ptr, nb, x, tf, d, ok, cos_min, out):
 
 
 def weld_lines(points, triangles, fill_time, *, beta_min_deg=20.0, weld_angle_deg=WELD_ANGLE_DEG,
-               coherence=0.7, min_nodes=8, strong_deg=90.0):
+               coherence=0.7, min_nodes=8, strong_deg=90.0, side_deg=90.0):
     """Meeting angle of converging melt fronts at each node, and the weld-line nodes.
 
     Parameters
@@ -73,6 +86,9 @@ def weld_lines(points, triangles, fill_time, *, beta_min_deg=20.0, weld_angle_de
         smallest meeting angle is below ``strong_deg`` (deg): fronts meeting nearly head-on, as
         behind a small hole, are no noise (the gate's noise meets at 91 deg and more there).
 
+    side_deg : the two fronts' nodes must lie at least this angle apart, seen from the
+        meeting node (deg): a ridge of the fill time between them, not one bending front.
+
     Returns
     -------
     meeting_angle : (N,) deg, NaN where no two fronts meet.
@@ -88,6 +104,8 @@ def weld_lines(points, triangles, fill_time, *, beta_min_deg=20.0, weld_angle_de
     if not 0.0 <= beta_min_deg < 180.0 or not 0.0 < weld_angle_deg <= 180.0:
         raise ValueError(f"beta_min_deg must be in [0, 180) and weld_angle_deg in (0, 180], got "
                          f"{beta_min_deg}, {weld_angle_deg}")
+    if not 0.0 <= side_deg <= 180.0:
+        raise ValueError(f"side_deg must be in [0, 180], got {side_deg}")
     tf[~(tf >= 0.0)] = np.nan
     x, y = p[t, 0], p[t, 1]
     det = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
@@ -108,14 +126,16 @@ def weld_lines(points, triangles, fill_time, *, beta_min_deg=20.0, weld_angle_de
     ok = (norm > 0.0) & (norm >= coherence * M) & np.isfinite(tf)
     d = np.zeros((n, 2))
     d[ok] = G[ok] / norm[ok, None]
-    e = np.unique(np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    e, count = np.unique(np.sort(t[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0, return_counts=True)
+    wall = np.zeros(n, dtype=np.bool_)
+    wall[e[count == 1].ravel()] = True
     e = np.concatenate([e, e[:, ::-1]])
     e = e[np.argsort(e[:, 0], kind="stable")]
     nb_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(e[:, 0], minlength=n), out=nb_ptr[1:])
     cosb = np.empty(n)
-    _meeting(nb_ptr, np.ascontiguousarray(e[:, 1]), np.ascontiguousarray(p), np.nan_to_num(tf, nan=np.inf), d, ok,
-             np.cos(np.radians(beta_min_deg)), cosb)
+    _meeting(nb_ptr, np.ascontiguousarray(e[:, 1]), np.ascontiguousarray(p), np.nan_to_num(tf, nan=np.inf), d, ok, wall,
+             np.cos(np.radians(beta_min_deg)), np.cos(np.radians(side_deg)), cosb)
     cosb[~np.isfinite(tf)] = np.nan
     theta = 180.0 - np.degrees(np.arccos(np.clip(cosb, -1.0, 1.0)))
     theta[np.isnan(cosb)] = np.nan
