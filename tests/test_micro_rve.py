@@ -146,3 +146,23 @@ def test_layered_rve_is_reproducible_and_names_a_layer_that_cannot_hold_its_fibe
     with pytest.raises(ValueError, match="method"):
         generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 5e-4), volume_fraction=0.1, A=A,
                      settings=RVESettings(method="anneal"))
+
+
+@pytest.mark.parametrize("method", ["sam", "grow"])
+def test_dense_rve_stops_at_its_time_budget_naming_the_fraction_reached(method, caplog):
+    """Volume fraction 0.45 (accepted, far beyond random close packing): no silent search; the
+    budget ends it with a message saying what was reached and what to change; progress is logged."""
+    import logging
+    import time
+    A = np.diag([0.6, 0.1, 0.3])
+    st = RVESettings(method=method, time_budget=2.0)
+    t0 = time.monotonic()
+    with caplog.at_level(logging.INFO, logger="moldfiber.solvers.dem"):
+        with pytest.raises(RuntimeError, match=r"time budget of 2 s used up .* at volume fraction [0-9.e-]+ of the "
+                                               r"0\.45 asked for; lower volume_fraction, raise time_budget"):
+            generate_rve(fiber=FIBER, size=(6e-4, 2e-4, 6e-4), volume_fraction=0.45, A=A,
+                         periodic=(True, False, False), seed=2, settings=st)
+    assert time.monotonic() - t0 < 60.0
+    assert any("RVE generation" in r.getMessage() for r in caplog.records)
+    with pytest.raises(ValueError, match="time_budget must be > 0"):
+        RVESettings(time_budget=0.0)

@@ -38,6 +38,8 @@ doi:10.1103/PhysRevLett.97.170201 (FIRE).
 
 import logging
 
+import time
+
 import numpy as np
 
 from moldfiber.jit import jit
@@ -175,7 +177,10 @@ def grow_packing(x, p, *, lo, size, periodic, hl, a, sep_final, A_target, lam, t
     worst = np.inf
     history = []  # (iterations, separation, largest overlap) after each chunk
     rebuild = True
+    deadline = stats.get("deadline", np.inf)  # the caller's time budget (time.monotonic), if any
     while total < max_iter:
+        if time.monotonic() > deadline:
+            break
         if rebuild:
             x = wrap(x, lo, size, per)
             cut = min(sep, sep_final) + skin

@@ -24,6 +24,7 @@ Schneider, Comput. Mech. 59 (2017) 247, doi:10.1007/s00466-016-1350-7
 """
 
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,8 +74,13 @@ class RVESettings:
     max_recoveries: int = 4
     #: New starts from the same generator when a jam persists (``grow``), -.
     attempts: int = 3
+    #: Wall-time budget of the generation, s (None: unlimited); when it is used up the
+    #: generation stops with a ``RuntimeError`` that says which volume fraction it reached.
+    time_budget: float | None = 600.0
 
     def __post_init__(self):
+        if self.time_budget is not None and not self.time_budget > 0:
+            raise ValueError(f"time_budget must be > 0 s (or None: unlimited), got {self.time_budget!r}")
         if self.method not in ("sam", "layers", "grow"):
             raise ValueError(f"generate_rve: method must be 'sam', 'layers' or 'grow', got {self.method!r}")
         if not 0.0 < self.compression < 1.0:
@@ -148,22 +154,26 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
             log.info("fiber region thinner than a fiber in direction %d: fibers tilt to fit", k)
     st = settings
     a_tol, max_blocks, compression = st.a_tol, st.max_blocks, st.compression
+    log.info("RVE generation (%s): %d fibers, volume fraction %.3g, time budget %s", st.method, n,
+             volume_fraction, "none" if st.time_budget is None else f"{st.time_budget:g} s")
+    deadline = np.inf if st.time_budget is None else time.monotonic() + float(st.time_budget)
     gap = 0.02 * d if st.min_gap is None else float(st.min_gap)
     sep = d + gap
     lam = 10.0 * n * sep**2  # orientation penalty: |dA| = 0.01 costs about as much as 0.03 sep of overlap per fiber
     if st.method == "layers":
         x, p, nl = layered_start(n=n, A=A, size=size, periodic=periodic, hl=hl, a=a, sep=sep, rng=rng,
                                  n_layers=st.n_layers, jitter=st.jitter)
-        stats = dict(iterations=0, pair_searches=0, stages=1, layers=nl)
+        stats = dict(iterations=0, pair_searches=0, stages=1, layers=nl, deadline=deadline)
         x, p, worst, dA = migrate(x, p, -0.5 * size, size, periodic, hl, a, sep, d, A, lam, a_tol, 0.5 * gap,
                                   max_blocks, stats)
+        _check_budget(stats, st, volume_fraction, volume_fraction if worst <= 0.5 * gap else None, "layers")
         if worst > 0.5 * gap or dA >= a_tol:
             raise RuntimeError(f"RVE generation (layers): after {max_blocks} migration blocks overlaps of up to "
                                f"{worst / d:.3g} d and |A - target| = {dA:.3g} remain; raise max_blocks or "
                                "n_layers, or lower volume_fraction")
         return _finish(x, p, size, periodic, fiber, n, dA, stats)
     if st.method == "grow":
-        return _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction)
+        return _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction, deadline)
     p = sample_orientations(A, n, rng)
     # compression stages: edges scale from s0 to 1 geometrically; the region is centred at 0
     s0 = max((volume_fraction / st.start_fraction) ** (1.0 / 3.0), 1.0)
@@ -174,12 +184,13 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     # migration moves fibers by a fraction of d per block, not by half a fiber length)
     ext = np.where(periodic, 0.5 * cur, np.minimum(hl * np.abs(p) + a, 0.5 * cur))
     x = (rng.uniform(size=(n, 3)) - 0.5) * (cur - 2.0 * ext + np.where(periodic, cur, 0.0))
-    stats = dict(iterations=0, pair_searches=0, stages=len(scales))
+    stats = dict(iterations=0, pair_searches=0, stages=len(scales), deadline=deadline)
     worst = dA = np.inf
     # stages; a stage that does not clear its overlaps is retried from the last clear packing
     # with half the compression step (down to 1/16 of it) before giving up
     x, p, worst, dA = migrate(x, p, -0.5 * cur, cur, periodic, hl, a, sep, d, A, lam,
                                a_tol if nst == 0 else np.inf, 0.5 * gap, max_blocks, stats)
+    _check_budget(stats, st, volume_fraction, volume_fraction / scales[0]**3 if worst <= 0.5 * gap else None, "sam")
     sc, step, k = scales[0], -np.log(compression), 0
     sc_new = sc
     while worst <= 0.5 * gap and sc > 1.0 + 1e-12:
@@ -189,6 +200,7 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
         last = sc_new <= 1.0 + 1e-12
         xn, pn, worst, dA = migrate(xn, p.copy(), -0.5 * cur, cur, periodic, hl, a, sep, d, A, lam,
                                      a_tol if last else np.inf, 0.5 * gap, max_blocks, stats)
+        _check_budget(stats, st, volume_fraction, volume_fraction / sc**3, "sam")
         if worst <= 0.5 * gap:
             x, p, sc = xn, pn, sc_new
             step = min(1.5 * step, -np.log(compression))
@@ -212,7 +224,19 @@ def generate_rve(*, fiber, size, volume_fraction, A, periodic=(True, True, True)
     return _finish(x, p, size, periodic, fiber, n, dA, stats)
 
 
-def _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction):
+def _check_budget(stats, st, target, reached, method):
+    """``RuntimeError`` once the time budget ran out (``migrate`` and ``grow_packing`` stop early then)."""
+    if time.monotonic() <= stats["deadline"]:
+        return
+    alt = "or use method='layers' (the densest)" if method != "layers" else "or raise n_layers"
+    at = (f"at volume fraction {reached:.3g}" if reached is not None
+          else "before a first packing without overlaps, at volume fraction 0")
+    raise RuntimeError(f"RVE generation ({method}): time budget of {st.time_budget:g} s used up after "
+                       f"{stats['iterations']} iterations {at} of the {target:.3g} asked for; lower "
+                       f"volume_fraction, raise time_budget (RVESettings, s), {alt}")
+
+
+def _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction, deadline=np.inf):
     """``method="grow"`` of :func:`generate_rve` (see :mod:`moldfiber.solvers.dem.grow`)."""
     hl, a, d = 0.5 * fiber.length, 0.5 * fiber.diameter, fiber.diameter
     xi, beta, max_iter, a_tol = st.xi, st.beta, st.max_iter, st.a_tol
@@ -221,7 +245,7 @@ def _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction):
         raise ValueError(f"generate_rve(method='grow'): need xi > 0 and 0 <= beta <= 1, got xi={xi!r}, beta={beta!r}")
     # aim at d + gap with the walls gap further in; accept overlaps up to gap/2
     margin = np.where(periodic, 0.0, gap)
-    stats = dict(iterations=0, pair_searches=0, stages=1, attempts=0)
+    stats = dict(iterations=0, pair_searches=0, stages=1, attempts=0, deadline=deadline)
     for _ in range(attempts):
         # a jam that survives max_recoveries recoveries: a new start (the same rng: reproducible)
         x = (rng.uniform(size=(n, 3)) - 0.5) * size
@@ -236,6 +260,7 @@ def _grow(fiber, size, periodic, n, A, lam, gap, rng, st, volume_fraction):
                                         max_recoveries=max_recoveries)
         if sep >= d + gap and worst <= 0.5 * gap:
             break
+        _check_budget(stats, st, volume_fraction, volume_fraction * ((sep - worst) / (d + gap)) ** 2, "grow")
         log.info("RVE generation (grow): attempt %d jammed at %.4f d with overlaps of %.3g d", stats["attempts"],
                  sep / d, worst / d)
     x = wrap(x + 0.0, -0.5 * size, size, periodic)

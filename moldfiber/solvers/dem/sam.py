@@ -11,6 +11,8 @@ Schneider, Comput. Mech. 59 (2017) 247, doi:10.1007/s00466-016-1350-7 (SAM).
 Nocedal, Wright, Numerical Optimization, 2nd ed. (2006), alg. 7.4 (L-BFGS).
 """
 
+import time
+
 import numpy as np
 
 from moldfiber.jit import jit
@@ -216,6 +218,8 @@ def migrate(x, p, lo, size, periodic, hl, a, sep, skin, A_target, lam, a_tol, ov
         _, worst = sam_objective(x, p, i, j, s, hl, a, sep, lo, size, periodic, A_target, lam, gx, gq)
         dA = np.abs(p.T @ p / n - A_target).max()
         if (worst <= ov_tol and dA < a_tol) or _ == max_blocks:
+            break
+        if time.monotonic() > stats.get("deadline", np.inf):  # the caller's time budget ran out
             break
 
         # work in units of the separation; directions scaled so that a unit change moves an end by ~sep
