@@ -131,7 +131,8 @@ def dopri_point(y, K, Lm, P, closure, flowdep, t_end, rtol, atol, realize, tol_r
     Lm : (3, 3) velocity gradient, 1/s.  P, closure, flowdep : as for ``rate_point``.
     rtol, atol : error tolerances (relative, absolute).
     realize : bool, renormalise the trace and project to realizable (eigenvalues below
-        ``-tol_real``) after every accepted step.
+        ``-tol_real``) after every accepted step; a rejected trial that leaves the realizable
+        set is judged again on its projected solutions (:func:`projected_error`).
     max_steps : budget of trial steps (accepted + rejected).
     times : (nt,) increasing output times in [0, t_end], s (may be empty); ``out`` (nt, 3, 3)
         receives A there (cubic Hermite inside each accepted step; NaN where not reached).
