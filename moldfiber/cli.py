@@ -19,6 +19,7 @@ def _demo(args) -> int:
 def _dem(args) -> int:
     from moldfiber.pipeline.dem import run_virtual_test
 
+    logging.getLogger("moldfiber.solvers.dem").setLevel(logging.INFO)   # the RVE generation's progress lines
     r = run_virtual_test(args.case, args.out, overwrite=args.overwrite)
     st = r.stats
     print(f"{st.get('n_fibers', r.x.shape[0])} fibers, volume fraction {st.get('volume_fraction', float('nan')):.3f}, "

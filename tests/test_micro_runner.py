@@ -75,3 +75,14 @@ def test_cli_dem(tmp_path, capsys):
     case.write_text(case.read_text().replace("rate = 1.0", "rat = 1.0"))
     assert main(["dem", str(case), "--out", str(tmp_path / "out2")]) == 2
     assert "rat" in capsys.readouterr().err
+
+
+def test_rve_time_budget_of_a_case_reaches_the_generator(tmp_path):
+    """A DEM case's [rve] time_budget is the generator's: a dense RVE stops at it, naming the fraction."""
+    case = _tiny("shear")
+    case["rve"].update(volume_fraction=0.45, time_budget=1.0)
+    with pytest.raises(RuntimeError, match=r"volume fraction"):
+        run_virtual_test(case, tmp_path / "o")
+    case["rve"]["time_budget"] = -1.0
+    with pytest.raises(ValueError, match=r"time_budget"):
+        load_case(case)

@@ -32,7 +32,7 @@ from moldfiber.solvers.dem.simulate import OutputControl, StepControl, simulate
 
 log = logging.getLogger(__name__)
 
-_GROW_KEYS = ("xi", "beta", "max_recoveries", "attempts", "max_iter")  # passed on to generate_rve when given
+_GROW_KEYS = ("xi", "beta", "max_recoveries", "attempts", "max_iter", "time_budget")  # passed on to generate_rve when given
 _METHODS = ("sam", "grow", "layers")
 _KINDS = ("shear", "elongation")
 
@@ -67,6 +67,9 @@ class DemRve:
     attempts: int | None = field(default=None, metadata=valid(ge=1))
     #: Grow only: iteration cap (-); default the generator's.
     max_iter: int | None = field(default=None, metadata=valid(ge=1))
+    #: Wall-time budget of the RVE generation, s: past it the run stops with the volume fraction
+    #: reached and what to change.
+    time_budget: float = field(default=RVESettings().time_budget, metadata=valid(gt=0, finite=True))
 
 
 @dataclass(frozen=True, kw_only=True)
