@@ -78,7 +78,7 @@ def test_low_precision_tolerance_still_catches_real_errors():
 
 def test_compiled_check_agrees_with_numpy_twin(rng):
     """The one-pass compiled check flags the same tensors as the numpy eigenvalue check."""
-    from moldfiber.physics.tensors import _defects
+    from moldfiber.physics.realizability import _defects
     from conftest import random_orientation
     A = random_orientation(rng, 400)
     lam, R = np.linalg.eigh(A)

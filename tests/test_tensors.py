@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from conftest import random_orientation, random_rotation
 
-from moldfiber.physics.tensors import check_orientation_tensor, eigh_sym, pack6, project_realizable, unpack6
+from moldfiber.physics.tensors import eigh_sym, pack6, unpack6
+from moldfiber.physics.realizability import check_orientation_tensor, project_realizable
 
 EIG_TOL = 1e-14  # absolute, for tensors of norm <= 1
 

@@ -346,7 +346,7 @@ def test_valid_inlets_are_accepted():
 
 
 _NON_REALIZABLE = [[1.2, -0.1, -0.1, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 0.6, 0.0, 0.0]]
-_NOT_CHECKED = ("check_orientation_tensor (physics/tensors.py), used by inlet_tensor "
+_NOT_CHECKED = ("check_orientation_tensor (physics/realizability.py), used by inlet_tensor "
                 "(solvers/transport/run.py) and OrientationTransport (solvers/transport/orientation.py), checks shape, "
                 "symmetry and trace only, not the eigenvalues")
 

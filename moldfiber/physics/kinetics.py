@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from moldfiber.physics.tensors import check_orientation_tensor
+from moldfiber.physics.realizability import check_orientation_tensor
 from moldfiber.physics import flow_dependent
 from moldfiber.physics.kernels import rate_field
 from moldfiber.physics.numpy_twin import rate_numpy

@@ -18,7 +18,7 @@ import numpy as np
 
 from moldfiber.jit import jit
 from moldfiber.physics.kernels import NWORK, rate_point
-from moldfiber.physics.tensors import realize_point
+from moldfiber.physics.realizability import realize_point
 
 __all__ = ["DP_C", "DP_A", "DP_E", "dopri_trial", "projected_error", "dopri_factor", "dopri_point", "dopri_work"]
 

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from moldfiber.jit import pjit, prange
-from moldfiber.physics.tensors import check_orientation_tensor, realize_field
+from moldfiber.physics.realizability import check_orientation_tensor, realize_field
 from moldfiber.physics.kernels import rate_field, rate_point
 from moldfiber.physics.kinetics import batch, check_velocity_gradient, flat_gradient, resolve
 from moldfiber.solvers.dopri import DP_A, DP_C, DP_E, dopri_factor, dopri_point, dopri_work

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from moldfiber.physics.kinetics import check_velocity_gradient
-from moldfiber.physics.tensors import FILE_ORDER, check_orientation_tensor, unpack_sym
+from moldfiber.physics.tensors import FILE_ORDER, unpack_sym
+from moldfiber.physics.realizability import check_orientation_tensor
 
 __all__ = ["Curve", "make_curve", "read_curve_csv", "load_meyer2020", "zhang_aspect_ratio",
            "shape_factor_of", "SHEAR_YX", "MEYER2020_XI"]

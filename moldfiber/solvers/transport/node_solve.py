@@ -23,7 +23,7 @@ from moldfiber.jit import jit
 from moldfiber.physics.kernels import rate_point
 from moldfiber.physics.tensors import VOIGT_I as _I6
 from moldfiber.physics.tensors import VOIGT_J as _J6
-from moldfiber.physics.tensors import realize_point
+from moldfiber.physics.realizability import realize_point
 from moldfiber.solvers.dopri import dopri_point
 
 # per-layer counters of coupled_gauss_seidel

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from moldfiber.physics.kinetics import resolve
-from moldfiber.physics.tensors import check_orientation_tensor, realize_field
+from moldfiber.physics.realizability import check_orientation_tensor, realize_field
 from moldfiber.solvers.ode import dopri_field
 from moldfiber.solvers.transport import coupled as cp
 from moldfiber.solvers.transport.settings import COUPLINGS, SCHEMES, TransportSettings

@@ -17,7 +17,7 @@ Gottlieb, Shu, Math. Comp. 67 (1998) 73, doi:10.1090/S0025-5718-98-00913-2.
 import numpy as np
 
 from moldfiber.solvers.ode import integrate
-from moldfiber.physics.tensors import project_realizable
+from moldfiber.physics.realizability import project_realizable
 
 __all__ = ["TetTransport"]
 
