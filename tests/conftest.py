@@ -134,3 +134,26 @@ def one_numba_thread():
     old = set_threads(1)
     yield
     set_threads(old)
+
+
+def strip_case_text(*, size=4.0e-3, layers=4, steps=10, output="", extra=""):
+    """The text of a coarse Newtonian strip case (meshes/strip.py, 100 x 10 x 2 mm, 500 Pa s, 1e-6 m^3/s):
+    the one case file of the pipeline tests; ``output`` adds lines to ``[output]``, ``extra`` whole tables."""
+    mesh = (Path(__file__).resolve().parents[1] / "meshes" / "strip.py").as_posix()
+    return f"""
+[mesh]
+file = "{mesh}"
+params = {{ size = {size:.1e} }}
+[mesh.thickness]
+cavity = 2.0e-3
+[material]
+viscosity = {{ law = "newtonian", mu = 500.0 }}
+[process]
+flow_rate = 1.0e-6
+switchover = 1.0
+[numerics]
+layers = {layers}
+steps = {steps}
+[output]
+frames = 3
+{output}{extra}"""

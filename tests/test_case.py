@@ -11,27 +11,12 @@ import pytest
 from moldfiber.pipeline.case import load_case, run_case
 from moldfiber.cli import main
 
+from conftest import strip_case_text
+
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
 
-STRIP = f'''
-[mesh]
-file = "{(ROOT / 'meshes' / 'strip.py').as_posix()}"
-params = {{ size = 2.0e-3 }}
-[mesh.thickness]
-cavity = 2.0e-3
-[material]
-viscosity = {{ law = "newtonian", mu = 500.0 }}
-[process]
-flow_rate = 1.0e-6
-switchover = 1.0
-[numerics]
-layers = 8
-steps = 30
-[output]
-frames = 3
-probes = {{ mid = [0.05, 0.005] }}
-'''
+STRIP = strip_case_text(size=2.0e-3, layers=8, steps=30, output="probes = { mid = [0.05, 0.005] }\n")
 
 
 @pytest.fixture

@@ -15,25 +15,11 @@ from moldfiber.pipeline.config import ConfigError, from_dict, table_fields
 from moldfiber.pipeline.registry import SOLVERS, Solver, get_solver
 from moldfiber.pipeline.summary import Summary
 
+from conftest import strip_case_text
+
 ROOT = Path(__file__).resolve().parents[1]
 
-STRIP = f'''
-[mesh]
-file = "{(ROOT / 'meshes' / 'strip.py').as_posix()}"
-params = {{ size = 4.0e-3 }}
-[mesh.thickness]
-cavity = 2.0e-3
-[material]
-viscosity = {{ law = "newtonian", mu = 500.0 }}
-[process]
-flow_rate = 1.0e-6
-switchover = 1.0
-[numerics]
-layers = 4
-steps = 10
-[output]
-frames = 3
-'''
+STRIP = strip_case_text()
 
 SECTION = f'''
 [mesh]

@@ -21,30 +21,13 @@ from moldfiber.io.run_files import atomic_target, read_status
 from moldfiber.pipeline.case import run_case
 from moldfiber.post.rmsd import compare_results
 
+from conftest import strip_case_text
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: A coarse strip (25 x 3 nodes, 4 layers) with orientation and two probes: about a second.
-STRIP = f'''
-[mesh]
-file = "{(ROOT / 'meshes' / 'strip.py').as_posix()}"
-params = {{ size = 4.0e-3 }}
-[mesh.thickness]
-cavity = 2.0e-3
-[material]
-viscosity = {{ law = "newtonian", mu = 500.0 }}
-[process]
-flow_rate = 1.0e-6
-switchover = 1.0
-[numerics]
-layers = 4
-steps = 10
-[output]
-frames = 3
-probes = {{ near = [0.02, 0.005], far = [0.09, 0.005] }}
-[orientation]
-model = "folgar_tucker"
-params = {{ CI = 0.01 }}
-'''
+STRIP = strip_case_text(output="probes = { near = [0.02, 0.005], far = [0.09, 0.005] }\n",
+                        extra='[orientation]\nmodel = "folgar_tucker"\nparams = { CI = 0.01 }\n')
 
 
 def _case(tmp_path, text=STRIP, name="case.toml"):
