@@ -128,7 +128,7 @@ GROW = RVESettings(method="grow")
 @pytest.mark.parametrize("seed", range(5))
 def test_grown_rve_reaches_25_percent_planar_between_walls_for_every_seed(seed):
     """25 % at l/d = 25 between walls in y and z, 2292 fibers in 600 x 600 x 500 um, seeds 0-4
-    (8-95 s each at load 1 on 2 cores; seed 3 needs a second start, seeds 0-2 one jam recovery):
+    (8-95 s each; seed 3 needs a second start, seeds 0-2 one jam recovery):
     no axis distance below 1.01 d over all 2.6e6 pairs and periodic images (brute force), ends
     inside the walls, A within 2e-3; random, not layered: few parallel neighbour pairs and a
     neighbour cos^2 between the uncorrelated 0.415 and the layered RVE's 0.998."""
@@ -152,7 +152,7 @@ def test_grown_rve_25_percent_is_reproducible_through_a_jam_recovery():
 @pytest.mark.slow
 def test_grown_rve_reaches_30_percent_planar_between_walls():
     """30 % (seed Table 5's top fraction) at l/d = 25, 2750 fibers in 600 x 600 x 500 um, seed 1
-    (about 330 s at load 3.3: the growth jams first at 0.50 d; 11 recoveries carry it through):
+    (several minutes: the growth jams first at 0.50 d; 11 recoveries carry it through):
     the checks of the 25 % test; random: few parallel neighbour pairs, neighbour cos^2 < 0.9."""
     rve = generate_rve(volume_fraction=0.30, seed=1, 
                        settings=RVESettings(method="grow", attempts=1, max_recoveries=60, max_iter=200_000), **BIG)
