@@ -72,7 +72,7 @@ def test_bad_stokes_settings_are_named(tmp_path):
     with pytest.raises(ValueError, match="needs \\[stokes\\] width"):
         run_case(_write(tmp_path, CASE.replace("width = 0.01", "air_ratio = 1e-3"), "b.toml"), tmp_path / "o",
                  progress=False)
-    with pytest.raises(ValueError, match="unknown \\[stokes\\] domain 'air'.*auto, melt, cavity"):
+    with pytest.raises(ValueError, match="\\[stokes\\] domain must be one of 'auto', 'melt', 'cavity', got \"air\""):
         load_case(_write(tmp_path, CASE.replace("width = 0.01", "width = 0.01\ndomain = \"air\""), "e.toml"))
     with pytest.raises(ValueError, match="unknown key 'widht'"):
         load_case(_write(tmp_path, CASE.replace("width =", "widht ="), "c.toml"))

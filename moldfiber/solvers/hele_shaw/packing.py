@@ -34,6 +34,9 @@ from moldfiber.physics.pvt import Tait
 
 logger = logging.getLogger(__name__)
 
+#: largest over-packing (relative mass above the full cavity's) taken as the solver's round-off
+SHRINKAGE_TOL = 1e-4
+
 __all__ = ["PackingSettings", "pack"]
 
 
@@ -229,7 +232,8 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     hist["n_steps"] = k
     hist["volumetric_shrinkage"] = 1.0 - hist["mass_kg"][-1] / hist["full_cavity_mass_kg"][-1] if k else 0.0
     sh = hist["volumetric_shrinkage"]
-    if not 0.0 <= sh < 1.0:
+    # a packed cavity holds at most its full mass: to the pressure solves' tolerance (1e-4 relative) above it
+    if not -SHRINKAGE_TOL <= sh < 1.0:
         raise RuntimeError(f"packing: volumetric shrinkage {100 * sh:.4g} % outside [0, 100) % (mass "
                            f"{hist['mass_kg'][-1] * 1e3:.4g} g, full cavity {hist['full_cavity_mass_kg'][-1] * 1e3:.4g} "
                            "g): the settings are outside the model's range; check the melt temperature (K), the "
