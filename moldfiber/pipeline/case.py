@@ -26,6 +26,8 @@ import math
 import numbers
 from pathlib import Path
 
+import numpy as np
+
 from moldfiber.pipeline import run_folder
 from moldfiber.pipeline.case_config import (
     Case,
@@ -73,7 +75,7 @@ def _check(case):
     if sum(x is not None for x in (pr.flow_rate, pr.gate_pressure, pr.flow_rate_profile)) != 1:
         raise ValueError(f"case file {path}: [process] needs exactly one of flow_rate, gate_pressure, "
                          "flow_rate_profile")
-    _check_injection(path, pr)
+    _check_profile(path, pr)
     if case.thermal is not None:
         if case.thermal.mold_temperature is None:
             raise ValueError(f"case file {path}: [thermal] needs mold_temperature (K)")
@@ -91,30 +93,20 @@ def _check(case):
     return solver
 
 
-def _check_injection(path, pr):
-    """The injection the solver receives: finite and > 0, a profile of ``[t_s, Q_m3s]`` pairs."""
-    import math
-    import numbers
-
-    import numpy as np
-
-    def number(v):
-        return isinstance(v, numbers.Real) and not isinstance(v, bool)
-
-    for key, unit in (("flow_rate", "m^3/s"), ("gate_pressure", "Pa")):
-        v = getattr(pr, key)
-        if v is not None and not (number(v) and math.isfinite(v) and v > 0):
-            raise ValueError(f"case file {path}: [process] {key} = {v!r} must be a finite number > 0 ({unit})")
+def _check_profile(path, pr):
+    """``[process] flow_rate_profile``: pairs ``[t_s, Q_m3s]`` of finite numbers >= 0 (the loader checks
+    the scalar injection settings' ranges)."""
     prof = pr.flow_rate_profile
-    if prof is not None:
-        try:
-            arr = np.asarray(prof, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.zeros((0, 0))
-        if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] != 2 or not np.all(np.isfinite(arr)) or \
-                np.any(arr < 0) or any(isinstance(x, bool) for r in prof for x in np.ravel(r)):
-            raise ValueError(f"case file {path}: [process] flow_rate_profile = {prof!r} must be "
-                             "[[t_s, Q_m3s], ...]: pairs of finite numbers >= 0 (s, m^3/s)")
+    if prof is None:
+        return
+    try:
+        arr = np.asarray(prof, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.zeros((0, 0))
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] != 2 or not np.all(np.isfinite(arr)) or \
+            np.any(arr < 0) or any(isinstance(x, bool) for r in prof for x in np.ravel(r)):
+        raise ValueError(f"case file {path}: [process] flow_rate_profile = {prof!r} must be "
+                         "[[t_s, Q_m3s], ...]: pairs of finite numbers >= 0 (s, m^3/s)")
 
 
 def _check_temperatures(case):
