@@ -157,3 +157,25 @@ steps = {steps}
 [output]
 frames = 3
 {output}{extra}"""
+
+
+def section_case_text(*, size, length, steps, extra=""):
+    """The text of a Newtonian x-z section case for ``stokes_2d`` (meshes/section.py, 500 Pa s,
+    1e-6 m^3/s over a 10 mm width); ``extra`` adds whole tables."""
+    mesh = (Path(__file__).resolve().parents[1] / "meshes" / "section.py").as_posix()
+    return f"""
+[mesh]
+file = "{mesh}"
+params = {{ size = {size:.1e}, length = {length} }}
+[material]
+viscosity = {{ law = "newtonian", mu = 500.0 }}
+[process]
+flow_rate = 1.0e-6
+[numerics]
+solver = "stokes_2d"
+steps = {steps}
+[stokes]
+width = 0.01
+[output]
+frames = 2
+{extra}"""

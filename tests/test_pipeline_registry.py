@@ -15,28 +15,13 @@ from moldfiber.pipeline.config import ConfigError, from_dict, table_fields
 from moldfiber.pipeline.registry import SOLVERS, Solver, get_solver
 from moldfiber.pipeline.summary import Summary
 
-from conftest import strip_case_text
+from conftest import section_case_text, strip_case_text
 
 ROOT = Path(__file__).resolve().parents[1]
 
 STRIP = strip_case_text()
 
-SECTION = f'''
-[mesh]
-file = "{(ROOT / 'meshes' / 'section.py').as_posix()}"
-params = {{ size = 1.0e-3, length = 0.008 }}
-[material]
-viscosity = {{ law = "newtonian", mu = 500.0 }}
-[process]
-flow_rate = 1.0e-6
-[numerics]
-solver = "stokes_2d"
-steps = 8
-[stokes]
-width = 0.01
-[output]
-frames = 2
-'''
+SECTION = section_case_text(size=1.0e-3, length=0.008, steps=8)
 
 VOLUME = f'''
 [mesh]

@@ -1,7 +1,6 @@
 """A Stokes section case through ``run_case``: outputs, their consistency, and bad case files named."""
 
 import json
-from pathlib import Path
 
 import meshio
 import numpy as np
@@ -10,33 +9,11 @@ import pytest
 from moldfiber.pipeline.case import load_case, run_case
 from moldfiber.io.reference import read_reference
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import section_case_text
 
-CASE = f"""
-[mesh]
-file = "{ROOT / 'meshes' / 'section.py'}"
-params = {{ size = 5.0e-4, length = 0.012 }}
 
-[material]
-viscosity = {{ law = "newtonian", mu = 500.0 }}
-
-[process]
-flow_rate = 1.0e-6
-
-[numerics]
-solver = "stokes_2d"
-steps = 20
-
-[stokes]
-width = 0.01
-
-[orientation]
-model = "flow_dependent"
-params = {{ material = "pbt_gf30" }}
-
-[output]
-frames = 2
-"""
+CASE = section_case_text(size=5.0e-4, length=0.012, steps=20,
+                         extra='[orientation]\nmodel = "flow_dependent"\nparams = { material = "pbt_gf30" }\n')
 
 
 def _write(tmp_path, text, name="case.toml"):
