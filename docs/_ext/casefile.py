@@ -260,16 +260,19 @@ def field_docs(cls, strict, warn, keys=None):
     """
     from sphinx.pycode import ModuleAnalyzer
 
-    try:
-        attr = ModuleAnalyzer.for_module(cls.__module__).find_attr_docs()
-    except Exception:
-        attr = {}
+    attr = {}
+    for klass in reversed(cls.__mro__):   # a field inherited from a base dataclass keeps the base's doc
+        try:
+            docs = ModuleAnalyzer.for_module(klass.__module__).find_attr_docs()
+        except Exception:
+            continue
+        attr.update({name: lines for (q, name), lines in docs.items() if q == klass.__qualname__})
     qual = cls.__qualname__
     doc = cls.__doc__ or ""
     entries = _numpydoc_entries(doc)
     out = {}
     for f in dataclasses.fields(cls):
-        lines = attr.get((qual, f.name))
+        lines = attr.get(f.name)
         if lines:
             out[f.name] = " ".join(" ".join(lines).split())
             continue

@@ -30,7 +30,7 @@ from moldfiber.solvers.calibrate.fit import FitSettings, fit_model
 from moldfiber.post.calibration_plots import write_flow_dependent_outputs, write_outputs
 from moldfiber.solvers.calibrate.flow_dependent import fit_flow_dependent
 
-__all__ = ["DataConfig", "FitConfig", "load_curves", "run_config", "DFS_ENV"]
+__all__ = ["DataConfig", "OptimizerOptions", "FitConfig", "load_curves", "run_config", "DFS_ENV"]
 
 #: Environment variable naming the DFS data folder when a calibration file gives no ``dfs_dir``.
 DFS_ENV = "MOLDFIBER_DFS_DATA"
@@ -60,25 +60,11 @@ _FS = FitSettings()   # the one source of the optimizer defaults
 
 
 @dataclass(frozen=True, kw_only=True)
-class FitConfig:
-    """``model`` of the registry, ``bounds`` (name -> [low, high]), ``fixed`` parameters, ``closure``,
-    ``components``/``weights`` of the misfit, ``scale`` (name -> log/linear), and the optimizer:
-    ``seed``, ``popsize``, ``maxiter``, ``tol``, ``uncertainty`` (profile or none), ``per_curve``."""
+class OptimizerOptions:
+    """The closure and optimizer options a fit takes (``[fit]`` and ``[flow_dependent]``)."""
 
-    #: Orientation model of the registry.
-    model: str
-    #: Fitted parameters: name -> ``[low, high]`` (dimensionless).
-    bounds: dict
-    #: Parameters held fixed: name -> value (dimensionless).
-    fixed: dict = field(default_factory=dict)
     #: Closure approximation.
     closure: str = "ibof"
-    #: Components of A in the misfit (e.g. ``["A11", "A22"]``); default all.
-    components: list | None = None
-    #: Weights (-) of the misfit per component (list) or per name (table).
-    weights: list | dict | None = None
-    #: Parameter name -> ``log`` or ``linear`` search scale.
-    scale: dict = field(default_factory=dict)
     #: Random seed of the optimizer.
     seed: int = field(default=_FS.seed, metadata=valid(ge=0))
     #: Population size (-) of the optimizer.
@@ -92,15 +78,31 @@ class FitConfig:
     #: Fit every curve alone too.
     per_curve: bool = _FS.per_curve
 
-    def kwargs(self):
-        return dict(closure=self.closure, components=self.components, weights=self.weights,
-                    scale=self.scale or None, seed=self.seed, popsize=self.popsize, maxiter=self.maxiter,
-                    tol=self.tol, uncertainty=None if self.uncertainty == "none" else self.uncertainty,
-                    per_curve=self.per_curve)
+    def settings(self) -> FitSettings:
+        """The optimizer options as :class:`~moldfiber.solvers.calibrate.fit.FitSettings`."""
+        return FitSettings(seed=self.seed, popsize=self.popsize, maxiter=self.maxiter, tol=self.tol,
+                           uncertainty=None if self.uncertainty == "none" else self.uncertainty,
+                           per_curve=self.per_curve)
 
 
-_OPTIONS = ("closure", "seed", "popsize", "maxiter", "tol", "uncertainty", "per_curve")
-_FIT = FitConfig(model="", bounds={})   # the defaults of the optimizer options
+@dataclass(frozen=True, kw_only=True)
+class FitConfig(OptimizerOptions):
+    """``model`` of the registry, ``bounds`` (name -> [low, high]), ``fixed`` parameters, ``closure``,
+    ``components``/``weights`` of the misfit, ``scale`` (name -> log/linear), and the optimizer:
+    ``seed``, ``popsize``, ``maxiter``, ``tol``, ``uncertainty`` (profile or none), ``per_curve``."""
+
+    #: Orientation model of the registry.
+    model: str
+    #: Fitted parameters: name -> ``[low, high]`` (dimensionless).
+    bounds: dict
+    #: Parameters held fixed: name -> value (dimensionless).
+    fixed: dict = field(default_factory=dict)
+    #: Components of A in the misfit (e.g. ``["A11", "A22"]``); default all.
+    components: list | None = None
+    #: Weights (-) of the misfit per component (list) or per name (table).
+    weights: list | dict | None = None
+    #: Parameter name -> ``log`` or ``linear`` search scale.
+    scale: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -130,25 +132,11 @@ class BranchConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
-class FlowDependentConfig:
+class FlowDependentConfig(OptimizerOptions):
     """``[flow_dependent]``: the shape factor and the optimizer options of both branches."""
 
     #: Fiber shape factor xi (-).
     xi: float = field(default=1.0, metadata=valid(gt=-1, le=1))
-    #: Closure approximation.
-    closure: str = _FIT.closure
-    #: Random seed of the optimizer.
-    seed: int = field(default=_FIT.seed, metadata=valid(ge=0))
-    #: Population size (-) of the optimizer.
-    popsize: int = field(default=_FIT.popsize, metadata=valid(ge=1))
-    #: Largest number (-) of optimizer generations.
-    maxiter: int = field(default=_FIT.maxiter, metadata=valid(ge=1))
-    #: Relative convergence tolerance (-) of the optimizer.
-    tol: float = field(default=_FIT.tol, metadata=valid(gt=0, lt=1))
-    #: Parameter uncertainty: ``profile`` or ``none``.
-    uncertainty: str = field(default=_FIT.uncertainty, metadata=valid(choices=("profile", "none")))
-    #: Fit every curve alone too.
-    per_curve: bool = _FIT.per_curve
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -220,11 +208,9 @@ def _run(path, cfg, base, out_dir, runner):
             f = t.fit
             branches[b] = {"model": f.model, "fit": f.bounds, "fixed": f.fixed, "components": f.components,
                            "weights": f.weights}
-        opts = {k: getattr(fd, k) for k in _OPTIONS[1:]}
-        opts["uncertainty"] = None if fd.uncertainty == "none" else fd.uncertainty
         out = fit_flow_dependent(curves["shear"], curves["elongation"], shear=branches["shear"],
                                  elongation=branches["elongation"], xi=float(fd.xi), runner=runner,
-                                 settings=FitSettings(**opts), closure=fd.closure)
+                                 settings=fd.settings(), closure=fd.closure)
         files = write_flow_dependent_outputs(out_dir, out, curves["shear"], curves["elongation"], stem=path.stem)
         return {"files": files, "params": out["params"], "wall_time_s": out["wall_time_s"]}
     if cfg.fit is None or cfg.data is None or cfg.shear is not None or cfg.elongation is not None:
@@ -233,9 +219,9 @@ def _run(path, cfg, base, out_dir, runner):
     data, fit = cfg.data, cfg.fit
     curves = load_curves(data, base)
     try:
-        kw = fit.kwargs()
-        settings = FitSettings(**{k: kw.pop(k) for k in _OPTIONS[1:]})
-        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, settings=settings, **kw)
+        res = fit_model(curves, fit.model, fit.bounds, fixed=fit.fixed, runner=runner, settings=fit.settings(),
+                        closure=fit.closure, components=fit.components, weights=fit.weights,
+                        scale=fit.scale or None)
     except ValueError as exc:
         raise ValueError(f"calibration file {path}: {exc}") from None
     files = write_outputs(out_dir, res, curves, stem=path.stem, source=str(path))
