@@ -126,7 +126,9 @@ def test_every_config_field_has_a_field_doc(module):
     assert classes
     for cls in classes:
         for name in table_fields(cls):
-            assert docs.get((cls.__name__, name)), f"{module.__name__}.{cls.__name__}.{name} has no #: doc"
+            # an inherited field carries its doc where it is declared: in a base dataclass of the module
+            owners = [k.__name__ for k in cls.__mro__ if (k.__name__, name) in docs]
+            assert owners, f"{module.__name__}.{cls.__name__}.{name} has no #: doc"
 
 
 def test_every_solver_writes_the_same_top_level_keys(tmp_path):
