@@ -76,24 +76,66 @@ def core_width(z_over_h, a11, a22, thickness_mm):
     return float(width)
 
 
-def run(fill_time, out, size=None, layers=None, steps=None):
-    """Run the case with the flow rate of ``fill_time`` (None: the case's); return (summary, profile)."""
+def variant(*, fill_time=None, size=None, layers=None, steps=None, feed=True, thermal=True, params=None,
+            runner_d=None, feed_at="end", thickness=None, fountain=None):
+    """The case with the changes of one row: fill time (s; the flow rate is the cavity's volume over it,
+    scaled with the thickness), mesh size (m), layers, packing steps, the feed (False: the melt enters
+    the land's edge isotropic), thermal (False: isothermal, no packing), fitted ``params`` (the
+    ``[orientation] params`` table), the film-gate runner's diameter (m), where the sprue feeds it
+    (``end`` or ``center``), the plate thickness (m; the film land scaled with it)."""
     case = load_case(CASE)
+    mp = dict(case.mesh.params)
     if size is not None:
-        case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params={**case.mesh.params,
-                                                                                      "size": size}))
+        mp["size"] = size
+    th = dict(case.mesh.thickness)
+    if thickness is not None:
+        th = {"plate": thickness, "film": th["film"] * thickness / th["plate"]}
+    case = dataclasses.replace(case, mesh=dataclasses.replace(case.mesh, params=mp, thickness=th))
     if layers is not None:
         case = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, layers=layers))
     if steps is not None and case.packing is not None:
         case = dataclasses.replace(case, packing=dataclasses.replace(case.packing, steps=steps))
+    o = case.orientation
+    if params is not None:
+        o = dataclasses.replace(o, params=params)
+    if fountain is not None:
+        o = dataclasses.replace(o, fountain=fountain)
+    case = dataclasses.replace(case, orientation=o)
+    fd = {k: dict(v) for k, v in case.feed.items()}
+    if not feed:
+        fd = {}
+    else:
+        if runner_d is not None:
+            fd["runner"]["diameter"] = runner_d
+        if feed_at == "center":   # the sprue-side runner meets the film-gate runner in its middle
+            x = fd["sprue"]["points"][-1][0]
+            fd["sprue"]["points"] = [[x - 0.040, 0.040], [x, 0.040]]
+    case = dataclasses.replace(case, feed=fd)
+    if not thermal:
+        case = dataclasses.replace(case, thermal=None, packing=None)
+    scale = 1.0 if thickness is None else thickness / 1.08e-3
+    q = case.process.flow_rate * scale
     if fill_time is not None:
         from moldfiber.io.mesh import load_mesh
 
         cav = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
-        volume = float(cav.element_areas() @ cav.thickness)
-        case = dataclasses.replace(case, process=dataclasses.replace(case.process, flow_rate=volume / fill_time))
+        q = float(cav.element_areas() @ cav.thickness) / fill_time
+    return dataclasses.replace(case, process=dataclasses.replace(case.process, flow_rate=q))
+
+
+def run(fill_time, out, size=None, layers=None, steps=None, **kw):
+    """Run one variant (:func:`variant`); return (summary, profile at x50)."""
+    case = variant(fill_time=fill_time, size=size, layers=layers, steps=steps, **kw)
     s = run_case(case, out, progress=False)
     return s, read_orientation_profile(Path(out) / "profile_x50.csv")
+
+
+def read_fitted(path):
+    """The ``[orientation.params]`` table of a ``moldfiber calibrate --profile`` result (fitted_params.toml)."""
+    import tomllib
+
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)["orientation"]["params"]
 
 
 def plot(results, ref, path):
@@ -119,6 +161,20 @@ def plot(results, ref, path):
     plt.close(fig)
 
 
+def _row(label, kw, ref, tmp, results, a):
+    try:
+        s, prof = run(kw.pop("fill_time", None), Path(tmp) / f"run_{len(results)}", size=a.size, layers=a.layers,
+                      steps=a.steps, **kw)
+    except (RuntimeError, ValueError) as exc:  # a run outside the model's range: report it, go on
+        print(f"{label:<44} failed: {type(exc).__name__}: {str(exc)[:160]}")
+        return None
+    er, cr = eigenvalue_rmsd(prof, ref), component_rmsd(prof, ref)
+    core = core_width(prof.z_over_h, prof.components[:, 0], prof.components[:, 1], THICKNESS_MM)
+    print(f"{label:<44} {s['fill_time_s']:7.3f} {s['max_pressure_Pa'] / 1e6:9.2f} {er:8.4f} {cr:9.4f} {core:7.3f}")
+    results.append((label, prof))
+    return er, cr, core
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--fill-times", type=float, nargs="*", default=None,
@@ -126,31 +182,76 @@ def main(argv=None):
     ap.add_argument("--size", type=float, default=None, help="element size, m (default: the case's)")
     ap.add_argument("--layers", type=int, default=None, help="gap-wise layers (default: the case's)")
     ap.add_argument("--steps", type=int, default=None, help="packing steps (default: the case's)")
+    ap.add_argument("--fitted", type=Path, default=None,
+                    help="fitted_params.toml of `moldfiber calibrate --profile` (rows with fitted parameters)")
+    ap.add_argument("--ablation", action="store_true",
+                    help="isotropic inlet vs computed feed, isothermal vs thermal, preset vs fitted parameters")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="the film-gate runner's diameter (4, 5, 6 mm) and where the sprue feeds it")
+    ap.add_argument("--predict-3mm", type=Path, default=None,
+                    help="write the 3.08 mm plate's predicted x50 profile (fitted parameters) to this CSV")
     add_out(ap, "film_plate")
     a = ap.parse_args(argv)
     if not REFERENCE.is_file():
         sys.exit(f"reference profile {REFERENCE} not found")
     ref = read_measured()
+    fitted = read_fitted(a.fitted) if a.fitted else None
     measured_core = core_width(ref.z_over_h, ref.components[:, 0], ref.components[:, 1], THICKNESS_MM)
     results = []
     with tee(a.out, "film_plate.txt"), tempfile.TemporaryDirectory() as tmp:
         print(f"measured: {REFERENCE} ({len(ref.z_over_h)} positions after mirroring; diagonal only)")
         print(f"measured core width (a22 > a11): {measured_core:.3f} mm (published: about {PUBLISHED_CORE_MM} mm)")
-        print(f"{'fill time s':>11} {'p_max MPa':>9} {'eig RMSD':>8} {'comp RMSD':>9} {'core mm':>7}")
-        for t in a.fill_times or [None]:
-            try:
-                s, prof = run(t, Path(tmp) / f"run_{t}", size=a.size, layers=a.layers, steps=a.steps)
-            except (RuntimeError, ValueError) as exc:  # a run outside the model's range: report it, go on
-                print(f"{t if t is not None else 'case':>11} failed: {type(exc).__name__}: {str(exc)[:200]}")
-                continue
-            t_fill = s["fill_time_s"]
-            er, cr = eigenvalue_rmsd(prof, ref), component_rmsd(prof, ref)
-            core = core_width(prof.z_over_h, prof.components[:, 0], prof.components[:, 1], THICKNESS_MM)
-            print(f"{t_fill:11.3f} {s['max_pressure_Pa'] / 1e6:9.2f} {er:8.4f} {cr:9.4f} {core:7.3f}")
-            results.append((f"fill {t_fill:.2f} s", prof))
-        png = Path(a.out) / "film_plate.png"
-        plot(results, ref, png)
-        print(f"wrote {png}")
+        print(f"{'variant':<44} {'fill s':>7} {'p_max MPa':>9} {'eig RMSD':>8} {'comp RMSD':>9} {'core mm':>7}")
+        rows = []
+        if a.ablation:
+            rows += [("isotropic inlet, isothermal, preset", dict(feed=False, thermal=False)),
+                     ("computed feed, isothermal, preset", dict(thermal=False)),
+                     ("computed feed, thermal, preset", dict())]
+            if fitted is not None:
+                rows += [("computed feed, isothermal, fitted", dict(thermal=False, params=fitted)),
+                         ("isotropic inlet, isothermal, fitted", dict(feed=False, thermal=False, params=fitted)),
+                         ("computed feed, thermal, fitted", dict(params=fitted))]
+        if a.sensitivity:
+            base = dict(params=fitted) if fitted is not None else {}
+            rows += [(f"runner {d * 1e3:.0f} mm" + (", fitted" if fitted else ""), dict(base, runner_d=d))
+                     for d in (4e-3, 5e-3, 6e-3)]
+            rows += [("runner fed in its middle" + (", fitted" if fitted else ""), dict(base, feed_at="center"))]
+        for t in a.fill_times or []:
+            rows.append((f"fill {t:g} s" + (", fitted" if fitted else ""),
+                         dict(fill_time=t, **({"params": fitted} if fitted else {}))))
+        if not rows and a.predict_3mm is None:
+            rows = [("the case", dict())]
+        for label, kw in rows:
+            _row(label, kw, ref, tmp, results, a)
+        if a.predict_3mm is not None:
+            if fitted is None:
+                sys.exit("--predict-3mm needs --fitted")
+            _predict_3mm(a, fitted, Path(tmp) / "run_3mm")
+        if results:
+            png = Path(a.out) / "film_plate.png"
+            plot(results, ref, png)
+            print(f"wrote {png}")
+
+
+def _predict_3mm(a, fitted, out):
+    """The 3.08 mm plate with the fitted parameters, same material, feed and process (the flow rate and
+    the film land scaled with the thickness); its x50 profile (z_mm from the midplane) to ``a.predict_3mm``."""
+    s, prof = run(None, out, size=a.size, layers=a.layers, steps=a.steps, params=fitted, thickness=3.08e-3)
+    z = prof.z_over_h * 3.08
+    c = prof.components
+    a.predict_3mm.parent.mkdir(parents=True, exist_ok=True)
+    with open(a.predict_3mm, "w") as fh:
+        fh.write("# predicted fiber orientation at x50 of the film-gated PPS-GF30 plate, 3.08 mm thick\n"
+                 "# moldfiber: cases/film_plate_1mm.toml at 3.08 mm (film land and flow rate scaled with the\n"
+                 "# thickness) with the orientation parameters fitted to the 1.08 mm plate's uCT profile\n"
+                 f"# benchmarks/film_plate.py --fitted ... --predict-3mm (fill {s['fill_time_s']:.3f} s, "
+                 f"{prof.z_over_h.size} layers); not tuned to any 3.08 mm measurement\n"
+                 "# x = flow direction, y = transverse in the plane, z = thickness\n"
+                 "z_mm,a11,a22,a33,a12,a13,a23\n")
+        for k in range(z.size):
+            fh.write(f"{z[k]:+.4f}," + ",".join(f"{v:.4f}" for v in c[k, :6]) + "\n")
+    print(f"3.08 mm prediction: fill {s['fill_time_s']:.3f} s, p_max {s['max_pressure_Pa'] / 1e6:.2f} MPa, "
+          f"core width {core_width(prof.z_over_h, c[:, 0], c[:, 1], 3.08):.3f} mm; wrote {a.predict_3mm}")
 
 
 if __name__ == "__main__":

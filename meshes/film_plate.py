@@ -11,8 +11,10 @@ mesh node on the center line y = 40 mm, 50 mm from the film gate (x = 50 mm).
 Assumptions: the land dimensions are not published for the reference plate;
 the defaults, an 80 mm wide, 1.5 mm long, 0.5 mm thick land, are typical
 values for a film gate on a 1 mm plate (a land about half the wall thickness
-and 1-2 mm long). No runner or sprue is modeled: the melt enters the land
-edge uniformly.
+and 1-2 mm long). Without a feed the melt enters the land edge uniformly. The
+same edge is also the physical curve ``runner``: a case's ``[feed.runner]``
+makes it the runner that feeds the land along its length (its nodes are the
+land's entry nodes), fed in turn by a sprue given as a polyline in the case.
 """
 
 import gmsh
@@ -43,6 +45,9 @@ def build(*, size=2.0e-3, land_length=1.5e-3, land_thickness=0.5e-3, thickness=1
     gmsh.model.addPhysicalGroup(2, [s_plate], name="plate")
     gmsh.model.addPhysicalGroup(2, [s_film], name="film")
     gmsh.model.addPhysicalGroup(1, gate, name="gate")
+    # the same edge as the runner that feeds the land along its length (used when the case's [feed]
+    # names it; the melt then enters at the feed's free end, not over the edge)
+    gmsh.model.addPhysicalGroup(1, gate, name="runner")
     for name, tag in pts.items():
         gmsh.model.addPhysicalGroup(0, [tag], name=name)
     return {"plate": float(thickness), "film": float(land_thickness)}

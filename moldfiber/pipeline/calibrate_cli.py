@@ -21,12 +21,23 @@ def add_calibrate_parser(sub):
                        description="Fit a registry model (or the flow-dependent shear and elongation sets) to "
                                    "A(t) curves as a calibration TOML file describes (cases/calibration/); "
                                    "writes the parameter file, a JSON report and a plot of data against fit.")
-    p.add_argument("file", help="calibration TOML file")
+    p.add_argument("file", help="calibration TOML file (with --profile: the case file)")
     p.add_argument("--out", required=True, help="output folder (not the folder of the file)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     p.add_argument("--workers", type=int, default=0,
                    help="local Dask worker processes (default 0: everything in this process)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    g = p.add_argument_group("fit to measured through-thickness profiles (FILE is a case)")
+    g.add_argument("--profile", action="append", metavar="PROBE=CSV",
+                   help="a probe of the case and its measured profile (repeatable)")
+    g.add_argument("--fit", action="append", metavar="NAME=LOW:HIGH",
+                   help="a fitted [orientation] params path and its bounds, e.g. shear.CI=1e-3:0.05 "
+                        "(repeatable; default shear.CI, shear.kappa, shear.D2, elongation.CI)")
+    g.add_argument("--mesh-size", type=float, help="the case's mesh size for the fit runs, m")
+    g.add_argument("--layers", type=int, help="the case's gap-wise layers for the fit runs")
+    g.add_argument("--popsize", type=int, default=5, help="differential evolution population factor")
+    g.add_argument("--maxiter", type=int, default=6, help="differential evolution generations at most")
+    g.add_argument("--seed", type=int, default=0, help="differential evolution seed")
     p.set_defaults(func=run_command)
     return p
 
@@ -41,6 +52,8 @@ def run_command(args) -> int:
     elif args.workers:
         runner = Runner("local", n_workers=args.workers)
     try:
+        if getattr(args, "profile", None):
+            return _run_profile(args, runner)
         summary = run_config(args.file, args.out, runner=runner, overwrite=args.overwrite)
     finally:
         if runner is not None:
@@ -48,4 +61,41 @@ def run_command(args) -> int:
     print(json.dumps({"params": summary["params"], "wall_time_s": round(summary["wall_time_s"], 2)}, indent=1))
     for kind, path in summary["files"].items():
         print(f"wrote {kind}: {path}")
+    return 0
+
+
+def _pairs(items, what, sep):
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"{what} {item!r}: expected NAME=VALUE")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _run_profile(args, runner) -> int:
+    from pathlib import Path
+
+    from moldfiber.pipeline.calibrate_profile import DEFAULT_BOUNDS, fit_profiles
+
+    refs = _pairs(args.profile, "--profile", "=")
+    bounds = {}
+    for name, v in _pairs(args.fit, "--fit", "=").items():
+        try:
+            lo, hi = (float(x) for x in v.split(":"))
+        except ValueError:
+            raise ValueError(f"--fit {name}={v}: expected LOW:HIGH numbers") from None
+        bounds[name] = (lo, hi)
+    out = Path(args.out)
+    if (out / "calibration_profile.json").exists() and not args.overwrite:
+        raise ValueError(f"output folder {out} holds an earlier profile calibration; choose another folder or "
+                         "pass --overwrite (its cached runs are reused)")
+    rep = fit_profiles(args.file, refs, out, bounds=bounds or DEFAULT_BOUNDS, runner=runner, seed=args.seed,
+                       popsize=args.popsize, maxiter=args.maxiter, mesh_size=args.mesh_size, layers=args.layers)
+    print(json.dumps({"fitted": rep["fitted"], "rmsd": round(rep["rmsd"], 4), "runs": rep["runs"],
+                      "cached_runs": rep["cached_runs"], "wall_time_s": round(rep["wall_time_s"], 1),
+                      "intervals": {k: [v["lower"], v["upper"]] for k, v in rep["intervals"].items()}}, indent=1))
+    for f in ("calibration_profile.json", "fitted_params.toml", "calibration_profile.png"):
+        print(f"wrote {out / f}")
     return 0

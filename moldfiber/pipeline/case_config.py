@@ -126,7 +126,11 @@ class OrientationConfig:
     #: Closure approximation of the registry.
     closure: str = "ibof"
     #: Orientation at the gate: ``isotropic``, ``planar_isotropic`` or ``[a11, a22, a33, a12, a13, a23]`` (-).
+    #: With a ``[feed]`` it enters the feed at its free end.
     inlet: str | list = "isotropic"
+    #: With a ``[feed]``: ``computed``, the melt reaches the cavity with the orientation of its fully
+    #: developed flow through the feed's elements; ``inlet``, it reaches the cavity at ``inlet``.
+    feed: str = field(default="computed", metadata=valid(choices=("computed", "inlet")))
     #: Model parameters (dimensionless); ``flow_dependent`` takes the material preset's sets unless given.
     params: dict = field(default_factory=dict)
     #: ``implicit`` or ``split`` coupling of advection and kinetics.
@@ -137,6 +141,9 @@ class OrientationConfig:
     l_tol: float = field(default=1e-2, metadata=valid(ge=0, lt=1))
     #: Mirror the lower layers when the kinematics are gap-wise symmetric.
     symmetry: bool = True
+    #: Fountain flow at the front: a newly filled node's outer layers take the orientation of the core
+    #: material the front lays down there (otherwise every layer takes its upstream neighbours').
+    fountain: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -52,10 +52,18 @@ def _orientation_run(case, cavity, out):
                                0.5 * cavity.nodal_thickness(), zeta, z_scale=case.output.z_scale,
                                geometry=None if cavity.planar else cavity.geometry)
     try:
-        run = OrientationRun(cavity, K, model=o.model, closure=o.closure, params=inputs.orientation_params(case),
-                             inlet=inputs.orientation_inlet(case),
+        params, inlet = inputs.orientation_params(case), inputs.orientation_inlet(case)
+        feed = None
+        if cavity.n_lines and o.feed == "computed":
+            from moldfiber.solvers.hele_shaw.fluidity import stress_integrals
+            from moldfiber.solvers.transport.feed import FeedOrientation
+
+            feed = FeedOrientation(cavity, zeta, stress_integrals(inputs.viscosity(case).shear_rate),
+                                   model=o.model, closure=o.closure, params=params, inlet=inlet)
+        run = OrientationRun(cavity, K, model=o.model, closure=o.closure, params=params, inlet=inlet,
                              settings=dict(coupling=o.coupling, tol=o.tol, l_tol=o.l_tol), writer=writer,
-                             frame_fractions=[(i + 1) / (nf + 1) for i in range(nf)], symmetry=o.symmetry)
+                             frame_fractions=[(i + 1) / (nf + 1) for i in range(nf)], symmetry=o.symmetry,
+                             feed=feed, fountain=o.fountain)
     except ValueError as exc:  # unknown model, closure, coupling, bad parameters
         raise ValueError(f"case file {case.path}: [orientation]: {exc}") from exc
     return run
@@ -91,11 +99,33 @@ def _finish_orientation(run, out, probes, cavity, weld_fields, stage, filled):
     omap = plot_orientation_map(out / "orientation_map.png", _points(cavity), cavity.mesh.t.T, A, zeta,
                                 title=f"{run.summary_model()} at the {stage}",
                                 weld=weld_fields["weld_line"] > 0, axes=axes)
+    feed_csv = _write_feed_exit(out, run) if run.feed is not None else None
     run.output_s += time.perf_counter() - t0
     summ = run.summary()
+    if feed_csv is not None:
+        summ["feed"] = {"exit_csv": str(feed_csv), "entry_nodes": int(run.feed.entry.size),
+                        "steps": run.feed.calls, "steps_reused": run.feed.reused,
+                        "layer_integrations": run.feed.evaluations,
+                        "time_s": run.feed_time_s}
     summ.update(vtk=str(out / "orientation.pvd"), final_vtu=str(final), map_png=str(omap),
                 profiles={k: [str(p) for p in v] for k, v in paths.items()})
     return summ
+
+
+def _write_feed_exit(out, run):
+    """``feed_exit.csv``: the orientation the feed delivered at its last step, per layer, averaged
+    over the cavity's entry nodes (each node's own is in the VTK frames)."""
+    from moldfiber.physics.tensors import FILE_NAMES, FILE_ORDER
+
+    A = run.feed.A[run.feed.entry].mean(axis=0)                 # (K, 3, 3)
+    cols = np.column_stack([0.5 * run.zeta] + [A[:, i, j] for i, j in FILE_ORDER])
+    path = out / "feed_exit.csv"
+    with open(path, "w") as fh:
+        fh.write("# feed exit orientation: mean over the cavity's entry nodes at the last fill step\n"
+                 "# x, y, z: the mesh's axes; z_over_h from the midplane (h the local gap)\n"
+                 + ",".join(["z_over_h", *[n.lower() for n in FILE_NAMES]]) + "\n")
+        np.savetxt(fh, cols, delimiter=",", fmt="%.6g")
+    return path
 
 
 def _time_split(res, orientation, wall_s, thermal):

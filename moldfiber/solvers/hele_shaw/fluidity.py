@@ -156,10 +156,12 @@ class PatternAssembler:
         Triangle connectivity.
     K0 : ndarray, shape (n_elements, 3, 3)
         Element matrices scaled per call.
+    n : int, optional
+        Number of nodes (default: the largest node index + 1).
     """
 
-    def __init__(self, t, K0):
-        n = int(t.max()) + 1
+    def __init__(self, t, K0, n=None):
+        n = int(t.max()) + 1 if n is None else int(n)
         rows = np.repeat(t.T, 3, axis=1).ravel()
         cols = np.tile(t.T, (1, 3)).ravel()
         key = rows.astype(np.int64) * n + cols

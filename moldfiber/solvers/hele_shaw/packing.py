@@ -149,8 +149,10 @@ def pack(ctx, settings: PackingSettings, *, t0, p0, S, callback=None, step0=0):
     t_rel, k = 0.0, 0
     dz = state.b[:, None] * state.width[None, :]
 
+    cav = ~getattr(state, "feed_only", np.zeros(n, dtype=bool))   # the feed's nodes are not the cavity's
+
     def mass():   # the Tait model is evaluated at max(p, 0): no tension in the melt
-        return float(np.sum(state.area[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
+        return float(np.sum((cav * state.area)[:, None] * dz * pvt.density(state.T, np.maximum(p, 0.0)[:, None])))
 
     hist["mass0_kg"] = mass()
     if not (np.isfinite(hist["mass0_kg"]) and hist["mass0_kg"] > 0):

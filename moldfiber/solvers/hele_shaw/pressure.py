@@ -101,7 +101,7 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
         G = c_w * np.linalg.norm(element_gradient(p, t_w, g_w), axis=1)
         G = np.maximum(G, 1e-8 * max(G.max(initial=0.0), 1e-300))
         if lines is not None:
-            S_new, beta = _fluidity(G, ie, b_el, lines, tab)
+            S_new, beta = _fluidity(G, ie, b_el, lines, tab, fluid)
             w = 1.0 / (1.0 + np.maximum(beta, 0.0))
             S[ie] = S[ie] ** (1 - w) * S_new ** w
         elif fluid is None:
@@ -132,14 +132,18 @@ def picard_pressure(asm, S, f, V, cv_el, t_el, grads, b_el, tab, newtonian, free
     return p, S, A, k
 
 
-def _fluidity(G, ie, b_el, lines, tab):
-    """Fluidity and ``d ln S / d ln G`` of elements ``ie`` (triangles: slit, from ``n_tri`` on: line)."""
+def _fluidity(G, ie, b_el, lines, tab, fluid=None):
+    """Fluidity and ``d ln S / d ln G`` of elements ``ie`` (triangles: slit, from ``n_tri`` on: line;
+    with ``fluid`` the triangles' at their temperatures, the lines' at the melt temperature, ``tab``)."""
     n_tri, R, cf = lines
     tri = ie < n_tri
     S, beta = np.empty(ie.size), np.empty(ie.size)
     it, il = ie[tri], ie[~tri] - n_tri
-    S[tri] = fluidity(G[tri], b_el[it], tab)
-    beta[tri] = fluidity_exponent(G[tri], b_el[it], tab)
+    if fluid is None:
+        S[tri] = fluidity(G[tri], b_el[it], tab)
+        beta[tri] = fluidity_exponent(G[tri], b_el[it], tab)
+    else:
+        S[tri], beta[tri] = fluid(G[tri], it)
     S[~tri] = line_fluidity(G[~tri], R[il], cf[il], tab)
     beta[~tri] = line_fluidity_exponent(G[~tri], R[il], tab)
     return S, beta

@@ -148,16 +148,15 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     n_tri = t_el.shape[1]
     # the feed's line elements join the triangles' arrays (padded to three slots): one pressure
     # system, one node graph, one front; the kinematics stay on the triangles (S[:n_tri])
-    t_all, K0_all, g_all, cv_all, lines = t_el, K0, grads, cv_el, None
+    t_all, K0_all, g_all, cv_all, lines, line_conn = t_el, K0, grads, cv_el, None, None
     if cavity.n_lines:
-        if thermal is not None:
-            raise ValueError("a thermal fill of a mesh with feed line elements is not supported yet")
         sec = cavity.line_sections
         tl, K0l, gl, length = padded_line_elements(cavity.xyz, cavity.lines, grads.shape[2])
         t_all, K0_all, g_all = np.hstack([t_el, tl]), np.concatenate([K0, K0l]), np.concatenate([grads, gl])
         half = 0.5 * sec.area * length
         cv_all = np.hstack([np.tile(cv_el, (3, 1)), np.vstack([half, half, np.zeros_like(half)])])
         lines = (n_tri, sec.hydraulic_radius, sec.shape_factor)
+        line_conn = (cavity.lines, length)
         S = np.concatenate([S, line_fluidity(np.full(length.size, 1e6), lines[1], lines[2], tab)])
     asm = PatternAssembler(t_all, K0_all)
     W = fr.adjacency(t_all, K0_all, n)
@@ -257,7 +256,12 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
             if mode_p:   # the nozzle supplies what the gate nodes pass on
                 gate_in[gate] = np.maximum((A @ p)[gate], 0.0)
                 gate_in *= total / max(gate_in.sum(), 1e-300)
-            state.advance(dt, f=f, A=A, p=p, gate_in=gate_in, wet=step.wet)
+            A_heat = A
+            if line_conn is not None:   # the feed delivers melt at the melt temperature to the cavity
+                A_lines = _line_matrix(line_conn, S[n_tri:], n)
+                A_heat = A - A_lines
+                gate_in = gate_in + np.maximum(-(A_lines @ p), 0.0)
+            state.advance(dt, f=f, A=A_heat, p=p, gate_in=gate_in, wet=step.wet)
             res.thermal_time_s += time.perf_counter() - tk
         f, t, injected, vol = fr.fill_step(f, V, Q, dt, W, active, t=t, inflow=total, injected=injected,
                                            fill_time=fill_time, res=res,
@@ -268,14 +272,21 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     bar.close()
     if state is not None:
         state.end_of_fill = state.balance(f)   # the fill's energy balance, before any packing
-    if packing is not None and cavity.n_lines:
-        logger.warning("packing of a mesh with feed line elements is not supported yet: no packing")
-    elif packing is not None and not np.any(f < 1.0):
+    if packing is not None and not np.any(f < 1.0):
         tk = time.perf_counter()
-        ctx = dict(state=state, asm=asm, lin=lin, n=n, gate=gate, gw=gw, t_el=t_el, grads=grads, area_el=area,
+        pk_asm, pk_gate, pk_gw, S_pk = asm, gate, gw, S
+        if cavity.n_lines:
+            # the holding pressure acts on the cavity's entry nodes: the feed is full and its pressure
+            # drop at the small packing flows is neglected (its nodes keep their end-of-fill pressure)
+            pk_asm = PatternAssembler(t_el, K0, n)
+            ln = cavity.lines.ravel()
+            pk_gate = np.unique(ln[np.isin(ln, t_el)])
+            pk_gw, S_pk = np.full(pk_gate.size, 1.0 / pk_gate.size), S[:n_tri]
+            logger.info("packing through the feed: the holding pressure at its %d entry nodes", pk_gate.size)
+        ctx = dict(state=state, asm=pk_asm, lin=lin, n=n, gate=pk_gate, gw=pk_gw, t_el=t_el, grads=grads, area_el=area,
                    b_node=b_node, zeta=zeta, tab=tab, settings=settings, ops=ops, picard_max=settings.picard_max,
                    picard_tol=settings.picard_tol, progress=progress)
-        res.packing, _, S = pack(ctx, packing, t0=t, p0=p, S=S, callback=callback, step0=k)
+        res.packing, _, S_pk = pack(ctx, packing, t0=t, p0=p, S=S_pk, callback=callback, step0=k)
         res.packing_time_s = time.perf_counter() - tk
     elif packing is not None:
         logger.warning("short shot: no packing")
@@ -295,6 +306,17 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
     logger.info("fill: %d steps, %d solves, %.2f s (solve %.2f s, kinematics %.2f s)", k, res.n_solves,
                 time.perf_counter() - wall0, res.solve_time_s, res.kinematics_time_s)
     return res
+
+
+def _line_matrix(line_conn, S_lines, n):
+    """The feed's share ``sum_l (S_l / length_l) [[1, -1], [-1, 1]]`` of the pressure matrix."""
+    import scipy.sparse as sp
+
+    (a, b), length = line_conn
+    k = S_lines / length
+    rows = np.concatenate([a, b, a, b])
+    cols = np.concatenate([a, b, b, a])
+    return sp.csr_matrix((np.concatenate([k, k, -k, -k]), (rows, cols)), shape=(n, n))
 
 
 def _bar(progress):

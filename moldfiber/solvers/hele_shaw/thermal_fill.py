@@ -81,7 +81,14 @@ class ThermalState:
         self.t_el = cavity.mesh.t
         self.b_el = 0.5 * cavity.thickness
         self.b = 0.5 * cavity.nodal_thickness()
-        self.area = cavity.nodal_volumes() / (2.0 * self.b)
+        # the feed's line elements (sprue, runners) are isothermal at the melt temperature: their nodes
+        # are not solved, and the melt they deliver enters the cavity's nodes at the melt temperature
+        on_tri = np.zeros(n, dtype=bool)
+        on_tri[np.unique(cavity.mesh.t)] = True
+        self.feed_only = ~on_tri
+        w = cavity.element_areas() * cavity.thickness / 3.0
+        self.V_cav = np.bincount(cavity.mesh.t.ravel(), weights=np.repeat(w[None, :], 3, 0).ravel(), minlength=n)
+        self.area = np.where(on_tri, self.V_cav / (2.0 * self.b), 1.0)
         self.T = np.full((n, self.K), float(process.melt_temperature))
         self.width = np.diff(-np.cos(np.pi * np.arange(self.K + 1) / self.K))   # cell widths, zeta units
         edges = -np.cos(np.pi * np.arange(self.K + 1) / self.K)
@@ -179,13 +186,17 @@ class ThermalState:
     def stored(self, f):
         """Heat stored in the melt relative to the mold temperature, J."""
         dz = self.b[:, None] * self.width[None, :]
-        return float(self.rhoc * np.sum(f[:, None] * self.area[:, None] * dz * (self.T - self.proc.mold_temperature)))
+        fc = np.where(self.feed_only, 0.0, f)
+        return float(self.rhoc * np.sum(fc[:, None] * self.area[:, None] * dz * (self.T - self.proc.mold_temperature)))
 
     def advance(self, dt, *, f, A, p, gate_in, wet):
         """One energy step over ``dt`` (s) with the step's flow: pressure matrix ``A``, pressure
-        ``p`` (Pa), nozzle inflow ``gate_in`` (n,) m^3/s; ``f`` the fill fractions at the step start."""
+        ``p`` (Pa), nozzle inflow ``gate_in`` (n,) m^3/s; ``f`` the fill fractions at the step start.
+        With a feed ``A`` is the triangles' matrix and ``gate_in`` holds the melt the feed delivers to
+        the cavity's nodes."""
         w0 = time.perf_counter()
         n = f.size
+        gate_in = np.where(self.feed_only, 0.0, gate_in)
         if self._last is None:
             self.profiles(np.zeros((n, 3)), wet, p)
         heat, phi = self._last
@@ -197,10 +208,13 @@ class ThermalState:
         T_ref = self.proc.mold_temperature
         self.T, q_wall = energy_step(self.T, dt, f=f, b=self.b, area=self.area, material=self.mat, T_mold=T_ref,
                                      htc=self.proc.htc, heating=heat, inflow=inflow, phi=phi, gate_in=gate_in,
-                                     T_inlet=self.proc.melt_temperature, order=order)
+                                     T_inlet=self.proc.melt_temperature, order=order,
+                                     solve=None if not self.feed_only.any() else
+                                     ((f > 0) | (np.diff(ip) > 0) | (gate_in > 0)) & ~self.feed_only)
         dz = self.b[:, None] * self.width[None, :]
         self.wall_J += dt * float(q_wall.sum())
-        self.dissipation_J += dt * float(np.sum(f[:, None] * self.area[:, None] * dz * heat))
+        self.dissipation_J += dt * float(np.sum(np.where(self.feed_only, 0.0, f)[:, None] * self.area[:, None] * dz
+                                                * heat))
         self.inflow_J += dt * self.rhoc * float(gate_in.sum()) * (self.proc.melt_temperature - T_ref)
         self.time_s += dt
         self.p_el = self._avg @ p
@@ -219,14 +233,17 @@ class ThermalState:
         """
         if getattr(self, "_net_m3", None) is None:
             return
+        if self.feed_only.any():   # the cavity's share of the control volumes (the feed's is not solved)
+            V = self.V_cav
         m = (f_new - f_old) * V - self._net_m3   # > 0: received overflow, < 0: passed it on, m^3
+        m[self.feed_only] = 0.0
         self._net_m3 = None
         give, take = m < 0, m > 0
         if not (give.any() and take.any()):
             return
         Tm = self.T @ self.width / 2.0           # thickness-mean temperature, K
         T_d = float(np.sum(-m[give] * Tm[give]) / np.sum(-m[give]))
-        kept = np.maximum(f_new - m / V, 0.0)     # fill fraction the energy step's temperature belongs to
+        kept = np.maximum(f_new - np.divide(m, V, out=np.zeros_like(m), where=V > 0), 0.0)     # fill fraction the energy step's temperature belongs to
         i = np.flatnonzero(take)
         self.T[i] = (kept[i, None] * self.T[i] + (m[i] / V[i])[:, None] * T_d) / f_new[i, None]
         self._el_dirty = True

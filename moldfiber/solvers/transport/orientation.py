@@ -79,6 +79,66 @@ def check_realizable(A, *, name="A", tol=1e-6):
     return A
 
 
+def fountain_layers(A, speed, zeta, width):
+    """The fountain flow's deposit at newly filled nodes: outer layers take the core's orientation.
+
+    At an advancing front the layers faster than the mean speed ``u_bar`` (the core) reach the
+    front and spread to the walls; the slower outer layers are laid down there. With the streams
+    in order, the outer layer whose share of the deficit flux ``int (u_bar - u) dz`` counted from
+    the wall is ``D`` holds the core material whose share of the excess flux ``int (u - u_bar) dz``
+    counted from the midplane is ``D`` (the midplane's material reaches the wall): each outer
+    layer takes the orientation of the upstream mean (``A``) at that core position, interpolated
+    between core layers; the core layers keep theirs. The stretching at the front itself is not
+    modelled (the deposit keeps the core's orientation).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, K, 3, 3)
+        Upstream-mean orientation of the new nodes per layer.
+    speed : ndarray, shape (n, K)
+        Layer speeds, m/s.
+    zeta, width : ndarray, shape (K,)
+        Layer positions (``z / b``, the transport's layers: all or the upper half) and widths.
+
+    Returns
+    -------
+    ndarray, shape (n, K, 3, 3)
+    """
+    out = A.copy()
+    a = np.abs(np.asarray(zeta, dtype=float))
+    w = np.asarray(width, dtype=float)
+    order = np.argsort(a, kind="stable")                 # midplane to wall
+    for m in range(A.shape[0]):
+        s = speed[m, order]
+        ww = w[order]
+        if not np.any(s > 0):
+            continue
+        ubar = float(np.dot(ww, s) / ww.sum())
+        core = s > ubar
+        if core.all() or not core.any():
+            continue
+        ex = np.where(core, ww * (s - ubar), 0.0)
+        E_mid = np.cumsum(ex) - 0.5 * ex                  # excess flux from the midplane, at layer centres
+        de = np.where(~core, ww * (ubar - s), 0.0)
+        D_mid = np.cumsum(de[::-1])[::-1] - 0.5 * de      # deficit flux from the wall, at layer centres
+        E_tot = ex.sum()
+        ci = np.flatnonzero(core)
+        Ec = E_mid[ci] / E_tot
+        Ac = A[m, order[ci]]
+        for k in np.flatnonzero(~core):
+            t = D_mid[k] / E_tot
+            j = int(np.searchsorted(Ec, t))
+            if j <= 0:
+                val = Ac[0]
+            elif j >= ci.size:
+                val = Ac[-1]
+            else:
+                f = (t - Ec[j - 1]) / (Ec[j] - Ec[j - 1])
+                val = (1 - f) * Ac[j - 1] + f * Ac[j]
+            out[m, order[k]] = val
+    return out
+
+
 class OrientationTransport:
     """Orientation field ``A`` (N, K, 3, 3) on a P1 triangle mesh with K gap-wise layers.
 
@@ -140,6 +200,17 @@ class OrientationTransport:
         self._J = np.zeros((self.n_layers, N, 5, 5))   # and their Jacobians, kept between steps
         self._J_ok = np.zeros((self.n_layers, N), dtype=bool)
         self._L_prev = None
+        #: per gate node and layer orientation (len(gate), K, 3, 3) replacing ``inlet`` at the gate
+        #: nodes passed to :meth:`step` (a computed feed exit), or None
+        self.gate_A = None
+        #: (zeta (K,), widths (K,)) of the layers: newly filled nodes take the fountain flow's deposit
+        #: in their outer layers (:func:`fountain_layers`), or None: every layer from its upstream mean
+        self.fountain = None
+
+    def _gate_value(self, gate):
+        if self.gate_A is not None and gate is not None and self.gate_A.shape[0] == len(gate):
+            return self.gate_A
+        return self.inlet
 
     def _initialize_new(self, new, u, gate):
         """Newly filled nodes take the upstream-weighted mean of their filled neighbours."""
@@ -162,7 +233,18 @@ class OrientationTransport:
             got = new & (wsum.min(axis=1) > 0)
             self.A[got] = acc[got] / wsum[got][:, :, None, None]
         if gate is not None:
-            self.A[gate] = self.inlet
+            self.A[gate] = self._gate_value(gate)
+
+    def _deposit(self, new, u, gate):
+        """The fountain flow's deposit in the outer layers of the nodes filled in this step."""
+        if self.fountain is None:
+            return
+        g = new.copy()
+        if gate is not None and len(gate):
+            g[gate] = False
+        g = np.flatnonzero(g)
+        if g.size:
+            self.A[g] = fountain_layers(self.A[g], np.linalg.norm(u[g], axis=2), *self.fountain)
 
     def _kinetics(self, dt, L, nodes):
         t0 = time.perf_counter()
@@ -190,12 +272,12 @@ class OrientationTransport:
         if self.scheme == "implicit":
             self.A, sweeps = advect_implicit(self.geom, self.pattern, self.A, u, dt, elem_active=elem_active,
                                              node_active=node_active, order=order, fixed=gate,
-                                             fixed_value=self.inlet, theta=self.theta, q_el=q_el)
+                                             fixed_value=self._gate_value(gate), theta=self.theta, q_el=q_el)
             self.stats.advection_sweeps_max = max(self.stats.advection_sweeps_max, sweeps)
             n_sub = 1
         else:
             self.A, n_sub = advect(self.geom, self.A, u, dt, elem_active=elem_active,
-                                   node_active=node_active, fixed=gate, fixed_value=self.inlet, cfl=self.cfl,
+                                   node_active=node_active, fixed=gate, fixed_value=self._gate_value(gate), cfl=self.cfl,
                                    q_el=q_el)
         counts = np.zeros(self.geom.n_nodes * self.n_layers, dtype=np.int64)
         flat = self.A.reshape(-1, 3, 3)
@@ -331,6 +413,7 @@ class OrientationTransport:
                 raise ValueError("prepared step: its filled set is not the transport's (prepare() it "
                                  "after the previous step's filled nodes, with every node filled so far)")
             self._coupled(dt, prep, new, gate)
+            self._deposit(new, u, gate)
             self.stats.steps += 1
             return
         order = np.arange(self.geom.n_nodes) if potential is None else np.argsort(-np.asarray(potential))
@@ -340,4 +423,5 @@ class OrientationTransport:
         self._advect(0.5 * dt, u, elem_active, self.filled, gate, order, q_el)
         self._kinetics(dt, L, nodes)
         self._advect(0.5 * dt, u, elem_active, self.filled, gate, order, q_el)
+        self._deposit(new, u, gate)
         self.stats.steps += 1

@@ -89,6 +89,12 @@ class OrientationRun:
         Receives frames at the fill fractions ``frame_fractions``.
     symmetry : bool
         Mirror the lower layers when the kinematics are gap-wise symmetric (checked every step).
+    fountain : bool
+        Newly filled nodes take the fountain flow's deposit in their outer layers
+        (:func:`~moldfiber.solvers.transport.orientation.fountain_layers`).
+    feed : moldfiber.solvers.transport.feed.FeedOrientation, optional
+        The orientation along the feed system: with it the cavity's entry nodes hold the feed's
+        computed exit orientation of each step (per layer) instead of ``inlet``.
     pipeline : bool
         Transport in a worker thread, one step behind the fill (falls back to running in the
         caller's thread when numba's threading layer is not thread-safe). :meth:`wait` (called by
@@ -96,8 +102,11 @@ class OrientationRun:
     """
 
     def __init__(self, cavity, n_layers, *, model, closure, params, inlet, settings=None, writer=None,
-                 frame_fractions=(), symmetry=True, pipeline=True):
+                 frame_fractions=(), symmetry=True, pipeline=True, feed=None, fountain=False):
         self.cavity = cavity
+        self.fountain = bool(fountain)
+        self.feed = feed
+        self.feed_time_s = 0.0
         self.pipeline = bool(pipeline)
         self._pool = None
         self._pending = None
@@ -107,7 +116,7 @@ class OrientationRun:
         self.busy_s = 0.0     # the worker busy (kinematics it asked for, transport, frames), s
         self.pipelined_steps = 0
         self.K = int(n_layers)
-        self.zeta, _ = layer_positions(self.K)
+        self.zeta, self.width = layer_positions(self.K)
         self.upper = np.arange(self.K // 2, self.K)            # layers with zeta >= 0
         self.half = bool(symmetry)                              # computing the upper layers only
         self.inlet = inlet
@@ -116,6 +125,7 @@ class OrientationRun:
         self._kw = dict(model=model, closure=closure, params=params, inlet=inlet,
                         settings=TransportSettings.of(settings), surface=cavity.geometry)
         self.tr = OrientationTransport(p, t, self.upper.size if self.half else self.K, **self._kw)
+        self._set_fountain()
         self.writer = writer
         self.frames = sorted(frame_fractions)
         self.V = cavity.nodal_volumes()
@@ -148,6 +158,11 @@ class OrientationRun:
         tol_L = 1e-10 * max(np.abs(L[:, up]).max(initial=0.0), 1e-300)
         return bool(np.abs(_mirror(L[:, lo], self.normal[w]) - L[:, up]).max(initial=0.0) <= tol_L)
 
+    def _set_fountain(self):
+        if self.fountain:
+            layers = self.upper if self.half else np.arange(self.K)
+            self.tr.fountain = (self.zeta[layers], self.width[layers])
+
     def _full_layers(self):
         """Switch from mirrored to all layers (the kinematics lost their gap-wise symmetry)."""
         A = self.full_A()
@@ -156,6 +171,7 @@ class OrientationRun:
         tr.filled[:] = self.tr.filled
         tr.stats = self.tr.stats
         self.tr, self.half = tr, False
+        self._set_fountain()
 
     def full_A(self):
         """A on all K layers (N, K, 3, 3)."""
@@ -185,6 +201,8 @@ class OrientationRun:
         frozen = getattr(s, "frozen", None)
         if frozen is not None:   # thermal fills: frozen layers of the nodes filled before this step
             frozen = frozen[:, layers] & self._filled_before[:, None]
+            if self.feed is not None:   # the entry nodes hold the feed's exit orientation (Dirichlet)
+                frozen[self.gate] = False
         self._filled_before = s.filled   # = the transport's filled set after this step (a fill only grows)
         # the SUPG matrices of the step need only its inputs: built here, beside the worker
         prep = (self.tr.prepare(u, L, s.filled, gate=self.gate, potential=s.pressure, frozen=frozen, q_el=s.q_el)
@@ -241,6 +259,12 @@ class OrientationRun:
         t0 = time.perf_counter()
         self.fill_time[s.filled & (self.fill_time < 0)] = s.time
         layers = slice(self.K // 2, self.K) if self.half else slice(None)
+        if self.feed is not None:   # the feed's exit orientation of this step: the entry nodes' inlet
+            tf = time.perf_counter()
+            self.feed.compute(s.pressure)
+            self.tr.gate_A = np.ascontiguousarray(self.feed.A[self.gate][:, layers])
+            self.tr.A[self.gate] = self.tr.gate_A
+            self.feed_time_s += time.perf_counter() - tf
         filled = s.filled
         mz = s.mz[:, layers][filled]
         self.mz_counts += [int(np.sum(mz <= 0.5)), int(np.sum(mz >= 1.0)), mz.size]
