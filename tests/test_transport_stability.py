@@ -12,7 +12,7 @@ with the margins stated in each test.
 
 On one core (numba threads pinned to 1) the whole file takes about 20 s. Run:
 ``python -m pytest tests/test_transport_stability.py -q -s``; ``-m slow``
-adds the registry at huge steps (about 50 s).
+adds the registry at huge steps (about 25 s).
 """
 
 from types import SimpleNamespace
@@ -255,45 +255,99 @@ def test_split_coupling_every_model(model):
     assert s.node_layer_steps == s.updates == s.fallbacks == 0   # the coupled solver's counters stay 0
 
 
-@pytest.mark.xfail(strict=True,
-                   reason="with the quadratic or hybrid closure and no or weak rotary "
-                          "diffusion, a step over several rings makes the local solves fail (Newton, the "
-                          "flow-map and the sub-stepping fallbacks); 6 node-layers keep their advected value")
 def test_jeffery_hybrid_whole_fill_in_one_step():
-    """Jeffery + hybrid closure, the whole fill in one step: no failed local solve.
-
-    It passes at one step per ring, and the pointwise integrator takes the same wall-layer
-    kinematics without trouble. Measured: 6 failed solves (failed_solves), A realizable.
-    """
+    """Jeffery + hybrid closure, the whole fill in one step: no failed local solve, A realizable."""
     run = _fill_disk(1, model="jeffery", closure="hybrid")
-    print(f"jeffery + hybrid, 1 step: failed solves {run.tr.stats.failed_solves}")
     _assert_realizable(run.tr.A, "jeffery + hybrid, 1 step")
-    assert run.tr.stats.failed_solves == 0
-
-
-#: (model, closure, n_steps) with failed local solves at huge steps
-_HUGE_STEP_FAILURES = {("jeffery", c, n) for c in ("quadratic", "hybrid") for n in (1, 2, 3)} | {
-    ("ard", "hybrid", 2), ("ard", "hybrid", 3), ("mrd", "quadratic", 1), ("mrd", "hybrid", 1),
-    ("mrd_ard", "quadratic", 1), ("mrd_ard", "hybrid", 1)}
+    _assert_counters(run, "jeffery + hybrid, 1 step")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("n_steps", [1, 2, 3])
 @pytest.mark.parametrize("closure", list(CLOSURES))
 @pytest.mark.parametrize("model", MODEL_NAMES)
-def test_every_model_and_closure_in_a_few_huge_steps(model, closure, n_steps, request):
+def test_every_model_and_closure_in_a_few_huge_steps(model, closure, n_steps):
     """Every registry model and closure with the whole fill in 1-3 steps: realizable, consistent
-    counters, no failed local solve.
-
-    12 of 180 runs have failed local solves, all with the quadratic or hybrid closure (jeffery:
-    every n_steps; ard + hybrid: 2, 3; mrd, mrd_ard + quadratic/hybrid: 1); those are strict
-    expected failures: one that starts to pass must leave ``_HUGE_STEP_FAILURES``. About 50 s.
+    counters, no failed local solve (the quadratic and hybrid closures lean on the realizable
+    start of the fallbacks here, see :func:`test_fallback_starts_from_the_realizable_advected_value`).
+    About 25 s.
     """
-    if (model, closure, n_steps) in _HUGE_STEP_FAILURES:
-        request.applymarker(pytest.mark.xfail(strict=True, reason="failed local solves at huge steps with the quadratic or hybrid closure"))
     run = _fill_disk(n_steps, model=model, closure=closure)
     _assert_realizable(run.tr.A, f"{model} + {closure}, {n_steps} step(s)")
     _assert_counters(run, f"{model} + {closure}, {n_steps} step(s)")
+
+
+# A local solve where Newton fails, from the disk filled in one step with ARD + hybrid closure
+# (layer 3 of 6, r = 10.6 mm): the advected value B (Voigt: A00 A11 A22 A12 A02 A01) has an eigenvalue
+# of -0.036 (the SUPG extrapolation of the neighbours), h in s, L in 1/s (strain h |L| = 14).
+_NEGATIVE_B = [0.8013832563985576, 0.23218408627571557, -0.03356734267427332, -0.0046478431588544145,
+               -0.04283626596759709, 0.09340388425206847]
+_NEGATIVE_B_H = 0.07924317219910239
+_NEGATIVE_B_L = [[-3.7674611360336963, -1.1428468412353723, -176.74452705949153],
+                 [-1.142846841235372, 3.767461136033696, -26.217573963367844], [0.0, 0.0, 0.0]]
+
+
+def test_fallback_starts_from_the_realizable_advected_value():
+    """Newton's fallback at an unrealizable advected value ends at the exact flow map of its
+    projection onto the realizable set (negative eigenvalues to 0, trace 1): scipy's DOP853
+    (rtol 1e-11) on the numpy twin of the rate from that projection over ``h`` agrees within 1e-6.
+    From ``B`` itself the flow map does not reach ``h`` (the closure outside its domain), so the
+    case depends on the projection."""
+
+    from scipy.integrate import solve_ivp
+
+    from moldfiber.physics.kernels import NWORK
+    from moldfiber.physics.kinetics import rate, resolve
+    from moldfiber.physics.tensors import VOIGT_I, VOIGT_J
+    from moldfiber.solvers.transport import node_solve as ns
+
+    params = typical_params(MODELS["ard"])
+    kin = resolve("ard", "hybrid", **params)
+    L = np.array(_NEGATIVE_B_L)
+    h = _NEGATIVE_B_H
+
+    def tensor(v):
+        a = np.empty((3, 3))
+        a[VOIGT_I, VOIGT_J] = v
+        a[VOIGT_J, VOIGT_I] = v
+        return a
+
+    def work():
+        return (np.empty((3, 3)), np.empty((3, 3)), np.empty((NWORK, 3, 3)), np.zeros(3), np.zeros((3, 3)),
+                np.empty(6), np.empty(6), np.empty(6), np.empty((6, 6)))
+
+    def rate6(x):
+        w, out = work(), np.empty(6)
+        ns.rate6(x, L, kin.P, kin.closure, kin.flowdep, *w[:5], out)
+        return out
+
+    B = np.array(_NEGATIVE_B)
+    assert np.linalg.eigvalsh(tensor(B))[0] < -0.03                 # the case needs the projection
+    stats = np.zeros(ns.N_STATS, dtype=np.int64)
+    x = B.copy()                                                  # from B itself: no flow map
+    assert not ns.flow_map(x, rate6(x), h, L, kin.P, kin.closure, kin.flowdep, work(), np.empty((7, 3, 3)),
+                           stats)
+
+    x, fx, Bw = np.empty(6), np.empty(6), B.copy()
+    ok = ns.fallback(x, fx, Bw, h, L, kin.P, kin.closure, kin.flowdep, 1e-4, 12, 1e-10, work(),
+                     np.empty((7, 3, 3)), np.empty(6), np.zeros((5, 5)), stats)
+    assert ok and stats[ns.ST_FAILED] == 0
+    A = tensor(x)
+    _assert_realizable(A, "fallback at an unrealizable B")
+    np.testing.assert_allclose(fx, rate6(x), rtol=0, atol=1e-12)  # fx is the rate at x
+    lam, R = np.linalg.eigh(tensor(B))                            # the projection: negative eigenvalues
+    lam = np.maximum(lam, 0.0) / np.maximum(lam, 0.0).sum()       # to 0, trace 1
+    A0 = R @ np.diag(lam) @ R.T
+    np.testing.assert_allclose(tensor(Bw), A0, rtol=0, atol=1e-12)  # B is replaced by its projection
+    sol = solve_ivp(lambda t, y: rate(y.reshape(3, 3), L, model="ard", closure="hybrid", backend="numpy",
+                                      **params).ravel(), (0.0, h), A0.ravel(), method="DOP853", rtol=1e-11,
+                    atol=1e-13)
+    assert sol.success
+    ref = sol.y[:, -1].reshape(3, 3)
+    err = np.abs(A - ref).max()
+    print(f"fallback vs DOP853 from the projected B: max |dA| = {err:.1e}, "
+          f"smallest eigenvalue {np.linalg.eigvalsh(A)[0]:.4f}")
+    assert err < 1e-6
 
 
 # ---------------------------------------------------------------------------------------------------

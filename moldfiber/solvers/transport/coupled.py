@@ -35,13 +35,17 @@ poor) and is damped (backtracking). Should it fail (far from the solution
 at a large ``gamma_dot h_i``, or where the pARD diffusion tensor, defined in
 the principal frame, jumps at repeated eigenvalues and the backward-Euler
 equation has no solution), the node takes the exact flow map of its
-kinetics over ``h_i`` from ``B_i`` (adaptive DOPRI5), continuous in
-``B_i``; such fallbacks are counted. Should that fail too (its step
+kinetics over ``h_i`` (adaptive DOPRI5) from ``B_i`` projected onto the
+realizable set, continuous in ``B_i``; such fallbacks are counted. The
+projection matters at large steps: ``B_i`` extrapolates the neighbours with
+SUPG weights of either sign and can have a negative eigenvalue, where the
+closures and the pARD principal frame are undefined and the flow map can diverge.
+Should the flow map fail too (its step
 limit, ``20000 + 1000 gamma h_i`` steps up to 1e5, where a smooth rate needs
 about ``gamma h_i / 0.05``: a tighter limit of ``1000 + 80 gamma h_i`` made
 pARD + linear closure fail 6 local solves on the small disk of
 ``tests/test_transport_stability.py``), 64 backward-Euler sub-steps of ``h_i / 64``; and should those fail,
-the node-layer keeps ``B_i`` (advection only) and is counted as failed. Next to such jumps (and at the
+the node-layer keeps the projected ``B_i`` (advection only) and is counted as failed. Next to such jumps (and at the
 singular corners of recovered velocity gradients) a few node-layers can
 oscillate between sweeps; after ``max_visits`` solves in a step a node-layer
 keeps its last value, and the step's sweeps finish on the others.
@@ -59,7 +63,7 @@ from moldfiber.physics.tensors import VOIGT_I as _I6
 from moldfiber.physics.tensors import VOIGT_J as _J6
 from moldfiber.solvers.transport.node_solve import (  # noqa: F401  (ST_*, N_STATS re-exported with the kernel)
     N_STATS, ST_FAILED, ST_FALLBACK, ST_FROZEN, ST_JAC, ST_NEWTON, ST_PROJ, ST_RATES, ST_SKIPS, ST_SWEEPS,
-    ST_UPDATES, backward_euler, flow_map, rate6, realize6)
+    ST_UPDATES, backward_euler, fallback, rate6, realize6)
 
 
 @jit
@@ -246,29 +250,11 @@ def coupled_gauss_seidel(indptr, indices, diag, C, W, mass, dt, solve_row, fresh
                 ok, jok = backward_euler(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, work,
                                           Jst[k, i], jac_ok[k, i], st)
                 jac_ok[k, i] = jok
-                if not ok:  # the exact flow map of the kinetics over h from B
+                if not ok:  # the fallbacks (node_solve.fallback): flow map, sub-steps, the advected value
                     st[ST_FALLBACK] += 1
                     jac_ok[k, i] = False
-                    for c in range(6):
-                        x[c] = B[c]
-                    rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
-                    if not flow_map(x, fx, h, L[k, i], P, closure, flowdep, work, kst, st):
-                        # last resort: 64 backward-Euler sub-steps from B (L-stable, fresh Jacobians)
-                        for c in range(6):
-                            x[c] = B[c]
-                        rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
-                        ok = True
-                        for sub in range(64):
-                            for c in range(6):
-                                x0[c] = x[c]
-                            good, _ = backward_euler(x, fx, x0, h / 64.0, L[k, i], P, closure, flowdep,
-                                                      tol, max_newton, work, Jst[k, i], False, st)
-                            ok = ok and good
-                        if not ok:  # keep the advected value B (realizable after realize6), counted
-                            st[ST_FAILED] += 1
-                            for c in range(6):
-                                x[c] = B[c]
-                            rate6(x, L[k, i], P, closure, flowdep, a, r, wk, lam, R, fx)
+                    fallback(x, fx, B, h, L[k, i], P, closure, flowdep, tol, max_newton, tol_real, work, kst,
+                             x0, Jst[k, i], st)
                 realize6(x, fx, L[k, i], P, closure, flowdep, tol_real, work, st)
                 for c in range(6):
                     change[k, i] = max(change[k, i], abs(x[c] - A[k, i, c]))

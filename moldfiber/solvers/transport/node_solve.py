@@ -9,9 +9,11 @@ solved by :func:`backward_euler`: Newton's method on the trace-1 manifold with a
 finite-difference Jacobian (kept between solves: chord iterations, renewed
 when the contraction is poor), damped by backtracking. Backward Euler is
 L-stable: a strain per step ``gamma_dot h_i`` far above 1 drives A to its
-local steady state without sub-steps. Should Newton fail, :func:`flow_map`
-takes the exact flow map of the kinetics over ``h_i`` from ``B_i`` with the
-one DOPRI5 kernel (:func:`moldfiber.solvers.dopri.dopri_point`).
+local steady state without sub-steps. Should Newton fail, :func:`fallback`
+projects ``B_i`` onto the realizable set and :func:`flow_map` takes the exact
+flow map of the kinetics over ``h_i`` from it with the one DOPRI5 kernel
+(:func:`moldfiber.solvers.dopri.dopri_point`), then 64 backward-Euler
+sub-steps should that fail too.
 
 Vectors of six are in the kernel order :data:`moldfiber.physics.tensors.VOIGT`.
 The counters ``ST_*`` index the per-layer statistics of the coupled solve.
@@ -215,3 +217,46 @@ def realize6(x, fx, L, P, closure, flowdep, tol_real, work, stats):
         stats[ST_PROJ] += 1
         rate6(x, L, P, closure, flowdep, a, r, wk, lam, R, fx)
         stats[ST_RATES] += 1
+
+
+@jit
+def fallback(x, fx, B, h, L, P, closure, flowdep, tol, max_newton, tol_real, work, kst, x0, Jf, stats):
+    """The local solve where Newton failed: ``x`` (6,) receives A after ``h`` (s) from ``B`` (6,), ``fx`` its rate.
+
+    ``B`` is first made realizable (:func:`realize6`, in place): it extrapolates
+    the neighbours with SUPG weights of either sign and can have a negative
+    eigenvalue at a large step, where the closures and the pARD principal frame
+    are undefined and the flow map and the sub-steps can diverge. Then the exact
+    flow map of the kinetics over ``h`` (:func:`flow_map`); should it fail, 64
+    backward-Euler sub-steps of ``h / 64`` (fresh Jacobians into ``Jf`` (5, 5));
+    should one of those fail, ``x`` keeps the realizable ``B`` and ``stats[ST_FAILED]``
+    counts it. ``kst`` (7, 3, 3) and ``x0`` (6,) are scratch. Returns whether it succeeded.
+    """
+    for c in range(6):
+        x[c] = B[c]
+    rate6(x, L, P, closure, flowdep, work[0], work[1], work[2], work[3], work[4], fx)
+    stats[ST_RATES] += 1
+    realize6(x, fx, L, P, closure, flowdep, tol_real, work, stats)
+    for c in range(6):
+        B[c] = x[c]
+    if flow_map(x, fx, h, L, P, closure, flowdep, work, kst, stats):
+        return True
+    for c in range(6):
+        x[c] = B[c]
+    rate6(x, L, P, closure, flowdep, work[0], work[1], work[2], work[3], work[4], fx)
+    stats[ST_RATES] += 1
+    ok = True
+    for sub in range(64):
+        for c in range(6):
+            x0[c] = x[c]
+        good, _ = backward_euler(x, fx, x0, h / 64.0, L, P, closure, flowdep, tol, max_newton, work, Jf, False,
+                                 stats)
+        ok = ok and good
+    if ok:
+        return True
+    stats[ST_FAILED] += 1
+    for c in range(6):
+        x[c] = B[c]
+    rate6(x, L, P, closure, flowdep, work[0], work[1], work[2], work[3], work[4], fx)
+    stats[ST_RATES] += 1
+    return False
