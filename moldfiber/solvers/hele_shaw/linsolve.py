@@ -22,6 +22,8 @@ import logging
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from moldfiber.solvers.amg import smoothed_aggregation
+
 logger = logging.getLogger(__name__)
 
 METHODS = ("auto", "direct", "amg")
@@ -75,10 +77,8 @@ class LinearSolver:
             return np.zeros_like(b)
         use_amg = self.method == "amg" or (self.method == "auto" and A.shape[0] > AUTO_AMG_ABOVE)
         if use_amg:
-            import pyamg
-
             if self._ml is None:
-                self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="hermitian", max_coarse=500)
+                self._ml = smoothed_aggregation(A, symmetry="hermitian", max_coarse=500)
             x, ok = self._pcg(A, b, self._ml.aspreconditioner(cycle="V"))
             if not ok:
                 logger.warning("AMG-CG did not reach rtol %.1e; falling back to SuperLU", self.rtol)

@@ -19,6 +19,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from moldfiber.solvers.amg import smoothed_aggregation
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["hierarchies", "krylov_solve", "rigid_modes"]
@@ -27,16 +29,14 @@ __all__ = ["hierarchies", "krylov_solve", "rigid_modes"]
 def hierarchies(A_II, B_I, X, comp):
     """V-cycle preconditioners of the viscous block (rigid-motion near null space at dof positions
     ``X`` (d, n), components ``comp`` (n,)) and of ``B diag(A)^-1 B^T`` (None without pressure rows)."""
-    import pyamg
-
     # coarse level by sparse LU: pyamg's default pseudo-inverse (an SVD of a coarse level of some
     # thousand rows with six rigid modes) was half of a 3D fill's solve time
-    ml = pyamg.smoothed_aggregation_solver(A_II.tocsr(), B=rigid_modes(X, comp), symmetry="symmetric",
-                                           max_coarse=500, coarse_solver="splu")
+    ml = smoothed_aggregation(A_II.tocsr(), B=rigid_modes(X, comp), symmetry="symmetric",
+                              max_coarse=500, coarse_solver="splu")
     if B_I.shape[0] == 0:
         return ml.aspreconditioner(cycle="V"), None
     Sp = (B_I @ sp.diags(1.0 / A_II.diagonal()) @ B_I.T).tocsr()
-    mls = pyamg.smoothed_aggregation_solver(Sp, symmetry="symmetric", max_coarse=500, coarse_solver="splu")
+    mls = smoothed_aggregation(Sp, symmetry="symmetric", max_coarse=500, coarse_solver="splu")
     return ml.aspreconditioner(cycle="V"), mls.aspreconditioner(cycle="V")
 
 
