@@ -1,7 +1,8 @@
 """Shared fixtures and random-input helpers for the test suite.
 
 All random data come from the seeded ``rng`` fixture (STYLE.md point 9), so
-every failure reproduces. The helpers draw physically meaningful inputs:
+every failure reproduces; a test that draws from numpy's global (unseeded)
+generator fails (the ``pytest_runtest_*`` wrappers below). The helpers draw physically meaningful inputs:
 realizable orientation tensors as weighted sums of dyads ``p p`` over random
 unit vectors, and traceless (incompressible) velocity gradients of a chosen
 Frobenius norm.
@@ -123,6 +124,46 @@ def rigid_rotation(w=1.0):
     L[0, 1] = w
     L[1, 0] = -w
     return L
+
+
+def _global_random_state():
+    state = np.random.get_state()
+    return state[1].copy(), state[2:]
+
+
+def _check_global_random_state(before, item, phase):
+    key, rest = before
+    state = np.random.get_state()
+    if not (np.array_equal(key, state[1]) and rest == state[2:]):
+        raise AssertionError(
+            f"{item.nodeid} drew from numpy's global random generator during {phase}: nothing seeds it, "
+            "so the draw does not reproduce; draw from the rng fixture or a generator of a stated seed")
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_setup(item):
+    """Every test phase (setup with its fixtures, call, teardown) leaves numpy's global generator as it
+    found it: an unseeded ``np.random.*`` draw, or a library's ``random_state=None``, fails the test."""
+    before = _global_random_state()
+    result = yield
+    _check_global_random_state(before, item, "setup")
+    return result
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    before = _global_random_state()
+    result = yield
+    _check_global_random_state(before, item, "the test")
+    return result
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item, nextitem):
+    before = _global_random_state()
+    result = yield
+    _check_global_random_state(before, item, "teardown")
+    return result
 
 
 @pytest.fixture(scope="module")

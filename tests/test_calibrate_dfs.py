@@ -67,7 +67,7 @@ def test_seed_spread_covers_kappa(volfrac, dfs_data):
     """Each seed fitted alone: the published kappa lies within 2 standard deviations of the seeds;
     the profile interval of the joint fit is finite (the data determine both parameters)."""
     r = fit_model(load_meyer2020(volfrac, dfs_data), "rsc", FIT, fixed={"xi": MEYER2020_XI},
-                  settings=FitSettings(per_curve=True))
+                  settings=FitSettings(per_curve=True, seed=0))
     u, pub = r.uncertainty, PUBLISHED[volfrac]
     for p in FIT:
         assert u[p]["lower"] < r.params[p] < u[p]["upper"] and not u[p]["lower_at_bound"] and not u[p]["upper_at_bound"]
