@@ -41,13 +41,14 @@ from moldfiber.pipeline.case_config import (
     StokesConfig,
     ThermalConfig,
 )
-from moldfiber.pipeline.config import load_config
+from moldfiber.pipeline.config import from_dict, load_config
 from moldfiber.pipeline.registry import get_solver
 
 logger = logging.getLogger(__name__)
 
 __all__ = ["Case", "MeshConfig", "MaterialConfig", "ProcessConfig", "NumericsConfig", "StokesConfig",
-           "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "load_case", "run_case"]
+           "OrientationConfig", "OutputConfig", "ThermalConfig", "PackingConfig", "load_case", "case_from_mapping",
+           "run_case"]
 
 
 def _is_number(v):
@@ -128,16 +129,27 @@ def _check_temperatures(case):
         check_thermal_temperatures(case)
 
 
-def load_case(path) -> Case:
-    """Read and check a case TOML file (unknown keys or tables, keys its solver does not use: errors
-    naming the key and the file)."""
-    path = Path(path)
-    loaded = load_config(path, Case, kind="case file")
+def _finish(loaded, path) -> Case:
     case = loaded.value
     case = dataclasses.replace(case, path=path, given=loaded.given,
                                mesh=dataclasses.replace(case.mesh, file=(path.parent / case.mesh.file).resolve()))
     _check(case)
     return case
+
+
+def load_case(path) -> Case:
+    """Read and check a case TOML file (unknown keys or tables, keys its solver does not use: errors
+    naming the key and the file)."""
+    path = Path(path)
+    return _finish(load_config(path, Case, kind="case file"), path)
+
+
+def case_from_mapping(data, path) -> Case:
+    """Build and check a case from a parsed case-file mapping (``data``, as :func:`load_case` reads
+    it) that stands for the file ``path``: its relative paths are relative to that file and its
+    errors name it."""
+    path = Path(path)
+    return _finish(from_dict(data, Case, path=path, kind="case file"), path)
 
 
 def run_case(case_path, out_dir, *, progress=True, on_step=(), overwrite=False) -> dict:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from moldfiber.io.run_files import MARKER, SUMMARY, atomic_write_text, read_status
 
-__all__ = ["MARKER", "LOCK", "Run", "prepare"]
+__all__ = ["MARKER", "LOCK", "Run", "prepare", "hold"]
 
 logger = logging.getLogger(__name__)
 
@@ -234,3 +234,19 @@ def prepare(out, source, *, version, overwrite=False, kind="case", summary=False
             (out / LOCK).unlink()
         raise
 
+
+
+@contextlib.contextmanager
+def hold(folder):
+    """Context manager: hold the lock of ``folder`` for a process that is no single run (a sweep of run
+    folders below it). A lock of a live process is refused (``ValueError`` naming the folder and the
+    process); the stale lock of a killed one is broken. Yields the lock's holder record."""
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    me = _take_lock(out, True)
+    try:
+        yield me
+    finally:
+        with contextlib.suppress(OSError):
+            if _holder(out / LOCK).get("pid") == me["pid"]:
+                (out / LOCK).unlink()
