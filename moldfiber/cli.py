@@ -1,6 +1,7 @@
 """Command line: ``moldfiber demo``, ``moldfiber run CASE.toml --out DIR``,
 ``moldfiber compare RESULT_DIR REFERENCE``, ``moldfiber compare --models CASE.toml REFERENCE --out DIR``,
-``moldfiber calibrate FILE --out DIR``, ``moldfiber dem CASE.toml --out DIR``, ``moldfiber workflow FILE --out DIR``."""
+``moldfiber calibrate FILE --out DIR``, ``moldfiber dem CASE.toml --out DIR``, ``moldfiber workflow FILE --out DIR``,
+``moldfiber sweep SWEEP.toml --out DIR``."""
 
 import argparse
 import logging
@@ -142,6 +143,10 @@ def build_parser() -> argparse.ArgumentParser:
     from moldfiber.pipeline.calibrate_cli import add_calibrate_parser
 
     add_calibrate_parser(sub)
+
+    from moldfiber.pipeline.sweep_cli import add_sweep_parser
+
+    add_sweep_parser(sub)
     return parser
 
 
