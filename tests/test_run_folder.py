@@ -240,3 +240,18 @@ def test_calibrate_and_workflow_refuse_a_folder_another_run_holds(tmp_path):
         with pytest.raises(ValueError, match=f"output folder {out} is in use by another run \\(pid {os.getpid()}"):
             call(out)
         assert (out / "run.lock").exists() and not (out / "run.json").exists()
+
+
+
+def test_a_rerun_after_a_failed_run_keeps_the_files_that_were_there_before_it(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    case = _case(tmp_path)
+    with monkeypatch.context() as m:
+        m.setattr(vtk, "atomic_write_text", _disk_full_at("orientation_final.vtu"))
+        with pytest.raises(OSError, match="No space left"):
+            run_case(case, out, progress=False)
+    assert _status(out) == ("failed", "failed")
+    run_case(case, out, progress=False, overwrite=True)
+    assert _status(out) == ("complete", "complete") and (out / "notes.txt").read_text() == "mine"

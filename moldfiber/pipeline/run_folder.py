@@ -164,7 +164,7 @@ class Run:
                 (self.out / MARKER).unlink(missing_ok=True)
             else:
                 self._summary_stub("failed", error=error)
-                self._marker("failed", error=error, files=self.written(), finished=_now())
+                self._marker("failed", error=error, files=self.written(), before=self.before, finished=_now())
         except OSError as e:
             logger.error("output folder %s: could not mark the run as failed (%s); its marker says running",
                          self.out, e)
