@@ -426,8 +426,9 @@ class _Table:
         """Fill the record of ``pid`` from its run folder (and the worker's ``result``)."""
         rec = self.records[pid]
         run_dir = self.out / rec["dir"]
-        for k in (*OUTPUTS, "rmsd"):
-            rec.pop(k, None)
+        rec.update({k: None for k in OUTPUTS})
+        if self.refs is not None:
+            rec["rmsd"] = None
         status, error = read_status(run_dir)
         point = _read_json(run_dir / POINT) or {}
         rec["attempts"] = point.get("attempts", rec.get("attempts", 0))
