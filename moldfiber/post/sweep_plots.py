@@ -101,7 +101,7 @@ def _plot_output(path, name, X, y, keys):
                 for v in uniq:
                     sel = other == v
                     order = np.argsort(x[sel])
-                    ax.plot(x[sel][order], y[sel][order], "o-", label=f"{keys[1 - j]} = {v:.4g}")
+                    ax.plot(x[sel][order], y[sel][order], "o-", label=f"{keys[1 - j]} = {v:.6g}")
                 ax.legend(fontsize=7)
             else:
                 sc = ax.scatter(x, y, c=other, cmap="viridis", s=18)
