@@ -39,6 +39,7 @@ import moldfiber.solvers.calibrate  # noqa: F401  (imported before the workflow:
 from moldfiber.pipeline import dem as dem_cases
 from moldfiber.pipeline.calibrate import DataConfig, FitConfig, run_config
 from moldfiber.pipeline.case import load_case, run_case
+from moldfiber.pipeline.case_sweep import load_sweep, run_sweep
 from moldfiber.pipeline.workflow import run_workflow
 
 # parallel kernels on small inputs slow down many-fold on the shared cores (conftest)
@@ -139,6 +140,10 @@ CASES = {
     "calibration/dfs_rsc_10.toml": dict(kind="calibration", volfrac=10, time_s=3,
                                         coarse={"fit": {"per_curve": False, "uncertainty": "none", "popsize": 8}},
                                         checks="kappa and CI against the published fit"),
+    # sweeps (moldfiber.pipeline.case_sweep): the shipped file as it is, its [fixed] mesh is coarse
+    "plate_window.toml": dict(kind="sweep", time_s=55, slow=True,
+                              checks="every point fills, 0.99 V / Q <= fill time <= 1.02 V / Q; the gate pressure "
+                                     "rises with the flow rate and falls with the melt temperature"),
     # the whole chain (moldfiber.pipeline.workflow.run_workflow)
     "workflow/plate_chain.toml": dict(kind="workflow", time_s=25,
                                       coarse={"dem_strain": {"shear": 0.5, "elongation": 0.3}, "dem_n_out": 5,
@@ -219,7 +224,7 @@ def test_every_case_file_has_an_entry():
     assert set(REGRESSION) <= set(CASES)
 
 
-_COMMAND = {"case": "run", "dem": "dem", "calibration": "calibrate", "workflow": "workflow"}
+_COMMAND = {"case": "run", "dem": "dem", "calibration": "calibrate", "workflow": "workflow", "sweep": "sweep"}
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -238,6 +243,8 @@ def _load(name):
         return load_case(path)
     if kind == "dem":
         return dem_cases.load_case(path)
+    if kind == "sweep":
+        return load_sweep(path)   # every point built and checked as a case
     cfg = tomllib.loads(path.read_text())
     if kind == "calibration":
         return {"data": DataConfig(**cfg["data"]), "fit": FitConfig(**cfg["fit"])}
@@ -260,6 +267,8 @@ def test_every_case_loads(name):
         assert loaded["dem"]["shear"]["flow"]["kind"] == "shear"
         assert loaded["dem"]["elongation"]["flow"]["kind"] == "elongation"
         assert loaded["case"].orientation is not None
+    elif kind == "sweep":
+        assert loaded.points and all(p["case"].mesh.file.is_file() for p in loaded.points)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -497,3 +506,28 @@ def test_workflow_case_coarse_run(name, tmp_path):
     assert sw * V / Q <= st["case"]["fill_time_s"] <= (1 + 2 * (1 - sw)) * V / Q
     # the fitted sets change the orientation only: the fill is the plate's regression value
     assert st["case"]["fill_time_s"] == pytest.approx(REGRESSION["plate.toml"]["fill_time_s"][0], rel=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# sweeps: every point as the plate alone, and the window's trends
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", [p for p in _params() if CASES[p.values[0]]["kind"] == "sweep"])
+def test_sweep_case_run(name, tmp_path):
+    loaded = load_sweep(CASES_DIR / name)
+    s = run_sweep(CASES_DIR / name, tmp_path / "out", progress=False)
+    assert s["status"] == "complete"
+    p_max = {}
+    for point, rec in zip(loaded.points, s["points"]):
+        case = point["case"]
+        V, Q, sw = cavity_volume(case), case.process.flow_rate, case.process.switchover
+        # Q-driven to the switchover, then under the held pressure (test_fill_case_coarse_run)
+        assert sw * V / Q * (1 - 1e-9) <= rec["fill_time_s"] <= (1 + 2 * (1 - sw)) * V / Q, rec["id"]
+        assert not rec["short_shot"] and rec["max_mass_error"] < 1e-12
+        p_max[Q, case.process.melt_temperature] = rec["max_pressure_Pa"]
+    qs, ts = sorted({q for q, _ in p_max}), sorted({t for _, t in p_max})
+    # a shear-thinning melt: more pressure at a higher rate, less at a higher temperature (lower viscosity)
+    for t in ts:
+        assert all(p_max[a, t] < p_max[b, t] for a, b in zip(qs, qs[1:])), f"{name}: p over Q at {t} K"
+    for q in qs:
+        assert all(p_max[q, a] > p_max[q, b] for a, b in zip(ts, ts[1:])), f"{name}: p over T at {q} m^3/s"
+    assert (tmp_path / "out" / "plots" / "max_pressure_Pa.png").is_file()
