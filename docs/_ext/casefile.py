@@ -68,6 +68,11 @@ ROOTS = [
          tables={"data": "moldfiber.pipeline.calibrate:DataConfig",
                  "fit": "moldfiber.pipeline.calibrate:FitConfig"},
          module="moldfiber.pipeline.calibrate", exclude={"path"}),
+    dict(slug="sweep", title="Sweep (``moldfiber sweep``)",
+         intro="A base case run at the points of a grid, a list or a Latin hypercube / Sobol sample. "
+               "Example: ``cases/plate_window.toml``; how-to: the sweeps page.",
+         root=["moldfiber.pipeline.case_sweep:Sweep", "moldfiber.pipeline.case_sweep:*"],
+         module="moldfiber.pipeline.case_sweep", exclude={"path"}),
 ]
 #: attribute names under which a solver object may list the case tables it honours
 SOLVER_TABLE_ATTRS = ("tables", "honours", "supported_tables")
