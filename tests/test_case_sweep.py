@@ -283,7 +283,7 @@ def test_killed_sweep_reruns_only_the_missing_points(tmp_path):
     assert len(done) < 6, "the sweep ended before it was killed: make its points slower"
     assert json.loads((out / "sweep.json").read_text())["status"] == "running"   # as the kill left it
     stamps = {p: (out / "runs" / p / "summary.json").stat().st_mtime_ns for p in done}
-    r = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=600)
+    r = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=600, check=False)
     assert r.returncode == 0, r.stderr
     assert {p: (out / "runs" / p / "summary.json").stat().st_mtime_ns for p in done} == stamps
     assert all(json.loads((out / "runs" / p / "point.json").read_text())["attempts"] == 1 for p in done)
@@ -314,8 +314,9 @@ def _kill_worker_of(out, pid_id, n_kills, proc):
 @pytest.mark.slow
 @pytest.mark.parametrize("retries, kills, status", [(1, 1, "complete"), (1, 2, "failed")])
 def test_a_killed_worker_is_retried_then_recorded_as_failed(tmp_path, retries, kills, status):
-    sweep = _sweep(tmp_path, 'case = "strip.toml"\nretries = %d\n[[points]]\n"process.flow_rate" = 1.0e-6\n'
-                             '[[points]]\n"process.flow_rate" = 2.0e-6\n' % retries, size=1.0e-3, layers=12, steps=40)
+    text = (f'case = "strip.toml"\nretries = {retries}\n[[points]]\n"process.flow_rate" = 1.0e-6\n'
+            '[[points]]\n"process.flow_rate" = 2.0e-6\n')
+    sweep = _sweep(tmp_path, text, size=1.0e-3, layers=12, steps=40)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "moldfiber", "sweep", str(sweep), "--out", str(out), "--workers", "2",
            "--no-progress", "--no-plots"]

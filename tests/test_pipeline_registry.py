@@ -9,7 +9,7 @@ import pytest
 
 import moldfiber
 from moldfiber.cli import main
-from moldfiber.pipeline import calibrate, case_config, dem, workflow
+from moldfiber.pipeline import calibrate, case_config, case_sweep, dem, workflow
 from moldfiber.pipeline.case import load_case, run_case
 from moldfiber.pipeline.config import ConfigError, from_dict, table_fields
 from moldfiber.pipeline.registry import SOLVERS, Solver, get_solver
@@ -117,7 +117,7 @@ def _docs(module):
     return ModuleAnalyzer.for_module(module.__name__).find_attr_docs()
 
 
-@pytest.mark.parametrize("module", [case_config, workflow, calibrate, dem])
+@pytest.mark.parametrize("module", [case_config, workflow, calibrate, dem, case_sweep])
 def test_every_config_field_has_a_field_doc(module):
     pytest.importorskip("sphinx")
     docs = _docs(module)

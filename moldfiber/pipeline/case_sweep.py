@@ -68,7 +68,6 @@ import math
 import numbers
 import os
 import socket
-import time
 import uuid
 import warnings
 from dataclasses import dataclass, field
@@ -134,15 +133,23 @@ class Sweep:
 
 @dataclass
 class LoadedSweep:
-    """A checked sweep: its file, base case, varied keys, points ``{"id", "values", "case"}``."""
+    """A checked sweep (:func:`load_sweep`); nothing of it has run."""
 
+    #: The sweep file's settings.
     sweep: Sweep
+    #: The base case file (absolute).
     case_path: Path
+    #: The base case file as parsed (the mapping each point's values are set into).
     base: dict
+    #: The varied key paths, in the order of the table's columns.
     keys: list
+    #: The points: ``{"id", "values", "case"}`` with the checked :class:`~moldfiber.pipeline.case.Case`.
     points: list
+    #: The design: ``kind`` (grid, points, sample; for a sample its method, n, seed, bounds) and ``fixed``.
     design: dict
+    #: The reference profiles (position -> profile), or None.
     reference: dict | None
+    #: SHA-256 hash of the base case file.
     case_sha256: str
 
 
@@ -415,7 +422,6 @@ class _Table:
         self.refs = loaded.reference
         self.records = {p["id"]: {"id": p["id"], "dir": f"runs/{p['id']}", "values": p["values"],
                                   "status": "pending", "error": None, "attempts": 0} for p in loaded.points}
-        self.started = time.time()
 
     def meta(self, p):
         return {"id": p["id"], "values": p["values"], "fixed": self.loaded.design["fixed"],

@@ -119,7 +119,7 @@ def _a11_spread(path, probe, profiles):
     fig, (ax,) = _figure(1)
     z = np.linspace(max(p[0][0] for p in profiles.values()), min(p[0][-1] for p in profiles.values()), 101)
     a = np.array([np.interp(z, zz, aa) for zz, aa in profiles.values()])
-    for pid, (zz, aa) in profiles.items():
+    for zz, aa in profiles.values():
         ax.plot(aa, zz, color="0.6", lw=0.7)
     ax.fill_betweenx(z, a.min(axis=0), a.max(axis=0), color="C0", alpha=0.25, label="min .. max")
     ax.plot(a.mean(axis=0), z, color="C0", lw=2, label="mean")
