@@ -110,7 +110,7 @@ def test_samples_are_seeded_stratified_and_within_bounds(tmp_path, method):
 
 @pytest.mark.parametrize("text, match", [
     (GRID.replace('"process.flow_rate"', '"process.flowrate"'),
-     r"\[grid\]: key 'process.flowrate': 'flowrate' is no key of \[process\]"),
+     r"\[grid\]: key 'process.flowrate': 'flowrate' is no key of \[process\]; valid keys: end_time, flow_rate, "),
     (GRID.replace('"process.flow_rate"', '"proces.flow_rate"'), r"'proces' is no table of a case file; valid tables"),
     (GRID.replace('"material.viscosity.mu"', '"material.viscosity.eta"'),
      r"the base case sets no 'eta' in \[material.viscosity\] \(it sets: law, mu\)"),
@@ -207,6 +207,22 @@ def test_main_effects_of_an_additive_response():
     levels, means = main_effects(x, 3 * x, max_levels=3)
     np.testing.assert_allclose(levels, [1.5, 5.5, 9.5])
     np.testing.assert_allclose(means, 3 * levels)
+
+
+def test_plots_of_three_inputs_and_of_a_sample(tmp_path, rng):
+    """The main-effects figure (three inputs) and the colour-scale panels (two sampled inputs) are written;
+    a point that is not complete, or an output it lacks, is left out."""
+    from moldfiber.post.sweep_plots import write_sweep_plots
+
+    x = rng.uniform(1.0, 2.0, size=(12, 3))
+    rows = [{"id": f"p{k:03d}", "a": a, "b": b, "c": c, "status": "complete", "fill_time_s": a + b + c,
+             "max_pressure_Pa": a * b * c} for k, (a, b, c) in enumerate(x)]
+    rows[0].update(status="failed", fill_time_s=None, max_pressure_Pa=None)
+    rows[1]["fill_time_s"] = None   # a short shot
+    for keys, folder in ((["a", "b", "c"], tmp_path / "three"), (["a", "b"], tmp_path / "two")):
+        paths = write_sweep_plots(folder, rows, keys, [])
+        assert sorted(p.name for p in paths) == ["fill_time_s.png", "max_pressure_Pa.png"]
+        assert all(p.stat().st_size > 10_000 for p in paths)
 
 
 def test_reference_rmsd_per_probe_and_a11_spread(tmp_path):

@@ -190,7 +190,8 @@ def _resolve(base, key, where):
         if cls is not None:
             fields = table_fields(cls)
             if part not in fields:
-                raise ConfigError(f"{where}: key {key!r}: {part!r} is no key of [{here}]" if done else
+                raise ConfigError(f"{where}: key {key!r}: {part!r} is no key of [{here}]; valid keys: "
+                                  f"{', '.join(sorted(fields))}" if done else
                                   f"{where}: key {key!r}: {part!r} is no table of a case file; valid tables: "
                                   f"{', '.join(fields)}")
             tp = fields[part]

@@ -146,7 +146,7 @@ def write_sweep_plots(out, rows, keys, records, *, reference=None) -> list:
     paths = []
     if not done:
         return paths
-    plots.mkdir(exist_ok=True)
+    plots.mkdir(parents=True, exist_ok=True)
     numeric = [k for k in keys if all(isinstance(r[k], (int, float)) and not isinstance(r[k], bool) for r in done)]
     names = ["fill_time_s", "max_pressure_Pa"] + (["rmsd_mean"] if reference else [])
     for name in names:
