@@ -34,7 +34,7 @@ from _output import add_out, tee
 
 from moldfiber.io.reference import read_orientation_profile
 from moldfiber.pipeline.case import load_case, run_case
-from moldfiber.post.rmsd import eigenvalue_rmsd
+from moldfiber.post.rmsd import component_rmsd, eigenvalue_rmsd
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "film_plate_1mm.toml"
@@ -42,6 +42,10 @@ CASE = ROOT / "cases" / "film_plate_1mm.toml"
 REFERENCE = Path(os.environ.get("MOLDFIBER_UCT_DATA")
                  or ROOT.parent / "shared" / "reference" / "uct_film_gated_plate_1mm") / "profile_x50.csv"
 THICKNESS_MM = 1.08  # the reference README: measured plate thickness
+#: parameters fitted to the measured profile by ``moldfiber calibrate --profile`` (shipped result)
+FITTED = ROOT / "benchmarks" / "results" / "film_plate_fit.toml"
+#: element size of the docs' validation rows, m (the plate's flow is nearly one-dimensional)
+CHECK_SIZE = 4e-3
 PUBLISHED_CORE_MM = 0.2
 
 
@@ -50,15 +54,6 @@ def read_measured(path=REFERENCE):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         return read_orientation_profile(path, thickness_mm=THICKNESS_MM)
-
-
-def component_rmsd(sim, ref):
-    """RMSD of a11, a22, a33 over the reference positions inside the simulated range (pooled)."""
-    zs = sim.z_over_h
-    inside = (ref.z_over_h >= zs[0] - 1e-9) & (ref.z_over_h <= zs[-1] + 1e-9)
-    z = ref.z_over_h[inside]
-    a_sim = np.stack([np.interp(z, zs, sim.components[:, k]) for k in range(3)], axis=1)
-    return float(np.sqrt(np.mean((a_sim - ref.components[inside, :3]) ** 2)))
 
 
 def core_width(z_over_h, a11, a22, thickness_mm):

@@ -439,6 +439,75 @@ T-junction, 1 mm elements: volume ratio {ratio[-1]:.3f} (closed form 4), {e_t:+.
     return summary, md
 
 
+def check_film_plate():
+    """The film-gated PPS-GF30 plate against its µCT profile: what each piece of physics contributes."""
+    spec = importlib.util.spec_from_file_location("film_plate_benchmark", ROOT / "benchmarks" / "film_plate.py")
+    if not spec:
+        raise Skip("benchmarks/film_plate.py not found")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        fp = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(fp)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    if not fp.REFERENCE.is_file():
+        raise Skip(f"the µCT reference {fp.REFERENCE} is not here")
+    import tempfile
+    from moldfiber.post.rmsd import eigenvalue_rmsd
+
+    ref = fp.read_measured()
+    fitted = fp.read_fitted(fp.FITTED) if fp.FITTED.is_file() else None
+    rows = [("isotropic inlet, isothermal, preset", dict(feed=False, thermal=False)),
+            ("computed feed, isothermal, preset", dict(thermal=False)),
+            ("computed feed, thermal, preset", dict())]
+    if fitted is not None:
+        rows += [("isotropic inlet, isothermal, fitted", dict(feed=False, thermal=False, params=fitted)),
+                 ("computed feed, isothermal, fitted", dict(thermal=False, params=fitted)),
+                 ("computed feed, thermal, fitted", dict(params=fitted))]
+    table, profiles = [], []
+    measured_core = fp.core_width(ref.z_over_h, ref.components[:, 0], ref.components[:, 1], fp.THICKNESS_MM)
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, (label, kw) in enumerate(rows):
+            s, prof = fp.run(None, Path(tmp) / f"r{k}", size=fp.CHECK_SIZE, **kw)
+            core = fp.core_width(prof.z_over_h, prof.components[:, 0], prof.components[:, 1], fp.THICKNESS_MM)
+            table.append((label, f"{s['fill_time_s']:.2f}", f"{s['max_pressure_Pa'] / 1e6:.1f}",
+                          f"{eigenvalue_rmsd(prof, ref):.3f}", f"{fp.component_rmsd(prof, ref):.3f}",
+                          f"{core:.2f}"))
+            profiles.append((label, prof))
+    fig, axes = _figure(3, 12.0, 4.2)
+    zr = ref.z_over_h * fp.THICKNESS_MM
+    for c, (ax, name) in enumerate(zip(axes, ("a11 (flow)", "a22 (transverse)", "a33 (thickness)"))):
+        ax.plot(ref.components[:, c], zr, "ko", label="µCT (Tsuda et al. 2026)")
+        for label, prof in profiles:
+            ax.plot(prof.components[:, c], prof.z_over_h * fp.THICKNESS_MM, "-", lw=1.2, label=label)
+        ax.set(xlabel=name, xlim=(0, 1))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("z (mm)")
+    axes[0].legend(fontsize=6)
+    png = _save(fig, "film_plate")
+    best = min(table, key=lambda r: float(r[3]))
+    fit_note = ("the fitted parameters are `benchmarks/results/film_plate_fit.toml`, the result of "
+                "`moldfiber calibrate cases/film_plate_1mm.toml --profile x50=...` (see "
+                "{doc}`solvers/calibration`)" if fitted is not None else "no fitted parameters are shipped")
+    md = f"""## Film-gated PPS-GF30 plate against its µCT profile
+
+The one measured part at hand (Tsuda et al., J. JSCM 52 (2026) 88-96: 80 x 80 x 1.08 mm, film
+gate, 50 mm from the gate; diagonal components read from the paper's figure, about ±0.03):
+`cases/film_plate_1mm.toml` at element size {fp.CHECK_SIZE * 1e3:g} mm with its runner and sprue,
+each row switching one piece of physics: the inlet (isotropic at the land's edge, or computed
+along the feed), the heat transfer (isothermal, or thermal fill and packing), the orientation
+parameters (the material preset's, or fitted to this profile; {fit_note}). The material data and
+the feed's sizes are generic or assumed (the case file says which). Core: the thickness where
+a22 > a11; measured {measured_core:.2f} mm (published: about 0.2 mm).
+
+![film plate]({png})
+
+{_table(("variant", "fill s", "p_max MPa", "eigenvalue RMSD", "component RMSD", "core mm"), table)}
+"""
+    return [("film plate (µCT)", "measured profile, eigenvalue RMSD", f"best {best[3]} ({best[0]})",
+             "report")], md
+
+
 CHECKS = {
     "strip": check_strip,
     "disk_fill": check_disk_fill,
@@ -447,6 +516,7 @@ CHECKS = {
     "jeffery": check_jeffery,
     "calibration": check_calibration,
     "shell": check_shell,
+    "film_plate": check_film_plate,
 }
 
 

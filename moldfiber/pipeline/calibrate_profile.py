@@ -17,7 +17,8 @@ searched on a log scale.
 
 Uncertainty: for each parameter, the conditional profile of the objective with the others held
 at the optimum, on ``n_profile`` points across its bounds; the interval is where the sum of squared
-eigenvalue residuals stays within ``sigma^2`` of its minimum (a one-parameter 68 % interval), with
+eigenvalue residuals stays within ``sigma^2`` of its minimum (a one-parameter 68 % interval; the
+crossings interpolated linearly between the profile's points), with
 ``sigma^2`` the residual variance ``SSR / (n - p)``, at least the measurement's reading
 uncertainty squared (``reading_sigma``). Each probe's profile takes the predicted profile on its
 measured positions (linear in ``z / h``).
@@ -95,6 +96,7 @@ def profile_objective(*, case_path, values, references, cache_dir, mesh_size=Non
     """
     from moldfiber.io.reference import read_orientation_profile
     from moldfiber.pipeline.case import run_case
+    from moldfiber.post.rmsd import component_rmsd, eigenvalue_rmsd, points_in_range
 
     cache_dir = Path(cache_dir)
     key = _key(values)
@@ -116,14 +118,14 @@ def profile_objective(*, case_path, values, references, cache_dir, mesh_size=Non
         ssr, n, per, comp = 0.0, 0, {}, {}
         for probe, ref_path in references.items():
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                ref = read_orientation_profile(ref_path, **_ref_kw(ref_path))
+                warnings.simplefilter("ignore", UserWarning)   # a diagonal-only file: its diagonal as eigenvalues
+                ref = read_orientation_profile(ref_path)
             sim = read_orientation_profile(run_dir / f"profile_{probe}.csv")
-            r = _residuals(sim, ref)
-            ssr += float(np.sum(r ** 2))
-            n += r.size
-            per[probe] = float(np.sqrt(np.mean(r ** 2)))
-            comp[probe] = _component_rmsd(sim, ref)
+            per[probe] = eigenvalue_rmsd(sim, ref)
+            m = 3 * points_in_range(sim, ref)
+            ssr += per[probe] ** 2 * m
+            n += m
+            comp[probe] = component_rmsd(sim, ref)
             rec.setdefault("profiles", {})[probe] = {"z_over_h": sim.z_over_h.tolist(),
                                                      "components": sim.components[:, :3].tolist()}
         rec.update(rmsd=float(np.mean(list(per.values()))), per_probe=per, component_rmsd=comp, ssr=ssr, n=n)
@@ -138,46 +140,6 @@ def profile_objective(*, case_path, values, references, cache_dir, mesh_size=Non
     tmp.replace(hit)
     rec["cached"] = False
     return rec
-
-
-def _ref_kw(path):
-    """``thickness_mm`` from the file's ``# thickness_mm:`` line (a half-thickness file needs it)."""
-    for line in Path(path).read_text().splitlines():
-        if not line.startswith("#"):
-            break
-        if line.lstrip("# ").lower().startswith("thickness_mm"):
-            return {"thickness_mm": float(line.split(":", 1)[1])}
-    return {}
-
-
-def _eigs(components):
-    """Sorted eigenvalues per row; a reference of diagonal components only: the sorted diagonal."""
-    c = np.asarray(components, dtype=float)
-    if c.shape[1] < 6 or not np.any(c[:, 3:6]):
-        return -np.sort(-c[:, :3], axis=1)
-    A = np.empty((c.shape[0], 3, 3))
-    for k, (i, j) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
-        A[:, i, j] = A[:, j, i] = c[:, k]
-    return -np.sort(-np.linalg.eigvalsh(A), axis=1)
-
-
-def _residuals(sim, ref):
-    """Eigenvalue residuals (n_positions, 3) on the reference's positions inside the simulated range."""
-    zs = sim.z_over_h
-    inside = (ref.z_over_h >= zs[0] - 1e-9) & (ref.z_over_h <= zs[-1] + 1e-9)
-    z = ref.z_over_h[inside]
-    a = np.stack([np.interp(z, zs, sim.components[:, k]) for k in range(sim.components.shape[1])], axis=1)
-    ref_c = ref.components[inside]
-    diag_only = ref_c.shape[1] < 6 or not np.any(ref_c[:, 3:6])
-    return _eigs(a if not diag_only else a[:, :3]) - _eigs(ref_c)
-
-
-def _component_rmsd(sim, ref):
-    zs = sim.z_over_h
-    inside = (ref.z_over_h >= zs[0] - 1e-9) & (ref.z_over_h <= zs[-1] + 1e-9)
-    z = ref.z_over_h[inside]
-    a = np.stack([np.interp(z, zs, sim.components[:, k]) for k in range(3)], axis=1)
-    return float(np.sqrt(np.mean((a - ref.components[inside, :3]) ** 2)))
 
 
 def fit_profiles(case_path, references, out_dir, *, bounds=None, runner=None, seed=0, popsize=5, maxiter=6,
@@ -272,14 +234,26 @@ def fit_profiles(case_path, references, out_dir, *, bounds=None, runner=None, se
         pts.sort()
         xs = np.array([a for a, _ in pts])
         ss = np.array([b for _, b in pts])
-        inside = ss <= ssr_min + sigma2
+        thr = ssr_min + sigma2
+        inside = ss <= thr
         k = int(np.argmin(np.abs(xs - rec_best["values"][name])))
         a = b = k
         while a > 0 and inside[a - 1]:
             a -= 1
         while b < xs.size - 1 and inside[b + 1]:
             b += 1
-        intervals[name] = {"lower": float(xs[a]), "upper": float(xs[b]), "lower_at_bound": bool(a == 0),
+        # the threshold crossings between the last point inside and the first outside (linear in the
+        # search coordinate), so the interval is not limited to the grid
+        c = np.log(xs) if log[i] else xs
+
+        def cross(j_in, j_out):
+            f = (thr - ss[j_in]) / (ss[j_out] - ss[j_in]) if np.isfinite(ss[j_out]) else 0.0
+            v = c[j_in] + f * (c[j_out] - c[j_in])
+            return float(np.exp(v) if log[i] else v)
+
+        lo_v = float(xs[a]) if a == 0 else cross(a, a - 1)
+        hi_v = float(xs[b]) if b == xs.size - 1 else cross(b, b + 1)
+        intervals[name] = {"lower": lo_v, "upper": hi_v, "lower_at_bound": bool(a == 0),
                            "upper_at_bound": bool(b == xs.size - 1), "method": "conditional profile",
                            "profile": [[float(x), float(s)] for x, s in zip(xs, ss)]}
     bar.close()
@@ -335,7 +309,7 @@ def _plot(path, report):
         ref_path = report["references"][probe]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            ref = read_orientation_profile(ref_path, **_ref_kw(ref_path))
+            ref = read_orientation_profile(ref_path)
         z, c = np.array(prof["z_over_h"]), np.array(prof["components"])
         for k, name in enumerate(("a11", "a22", "a33")):
             ax = axes[row, k]

@@ -17,7 +17,7 @@ from moldfiber.io.run_files import require_complete
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["eigenvalue_rmsd", "points_in_range", "compare_results"]
+__all__ = ["eigenvalue_rmsd", "component_rmsd", "points_in_range", "compare_results"]
 
 _RANGE_TOL = 1e-9
 
@@ -74,6 +74,17 @@ def eigenvalue_rmsd(sim, ref) -> float:
                          f"{ref.z_over_h[-1]:g}) lies within the simulated range of {sim.path} "
                          f"(z/h {sim.z_over_h[0]:g} .. {sim.z_over_h[-1]:g})")
     return float(np.sqrt(np.mean((lam_sim - lam_ref) ** 2)))
+
+
+def component_rmsd(sim, ref) -> float:
+    """RMSD of ``a11, a22, a33`` pooled like :func:`eigenvalue_rmsd` (simulated components linear in z/h
+    on the reference positions inside the simulated range): where the axes of the simulation and the
+    measurement coincide."""
+    zs = sim.z_over_h
+    inside = (ref.z_over_h >= zs[0] - _RANGE_TOL) & (ref.z_over_h <= zs[-1] + _RANGE_TOL)
+    z = ref.z_over_h[inside]
+    a_sim = np.stack([np.interp(z, zs, sim.components[:, k]) for k in range(3)], axis=1)
+    return float(np.sqrt(np.mean((a_sim - ref.components[inside, :3]) ** 2)))
 
 
 def _reference(reference):

@@ -261,7 +261,7 @@ def _fill(cavity, viscosity, *, flow_rate, gate_pressure, profile, max_pressure,
                 A_lines = _line_matrix(line_conn, S[n_tri:], n)
                 A_heat = A - A_lines
                 gate_in = gate_in + np.maximum(-(A_lines @ p), 0.0)
-            state.advance(dt, f=f, A=A_heat, p=p, gate_in=gate_in, wet=step.wet)
+            state.advance(dt, f=f, A=A_heat, p=p, gate_in=gate_in, wet=step.wet, count_inflow=line_conn is None)
             res.thermal_time_s += time.perf_counter() - tk
         f, t, injected, vol = fr.fill_step(f, V, Q, dt, W, active, t=t, inflow=total, injected=injected,
                                            fill_time=fill_time, res=res,

@@ -89,6 +89,9 @@ class ThermalState:
         w = cavity.element_areas() * cavity.thickness / 3.0
         self.V_cav = np.bincount(cavity.mesh.t.ravel(), weights=np.repeat(w[None, :], 3, 0).ravel(), minlength=n)
         self.area = np.where(on_tri, self.V_cav / (2.0 * self.b), 1.0)
+        # the feed's share of the control volume of a cavity node its line elements end at (filled with
+        # melt at the melt temperature: no part of the cavity's energy)
+        self.feed_share = np.where(on_tri, cavity.nodal_volumes() - self.V_cav, 0.0)
         self.T = np.full((n, self.K), float(process.melt_temperature))
         self.width = np.diff(-np.cos(np.pi * np.arange(self.K + 1) / self.K))   # cell widths, zeta units
         edges = -np.cos(np.pi * np.arange(self.K + 1) / self.K)
@@ -189,11 +192,12 @@ class ThermalState:
         fc = np.where(self.feed_only, 0.0, f)
         return float(self.rhoc * np.sum(fc[:, None] * self.area[:, None] * dz * (self.T - self.proc.mold_temperature)))
 
-    def advance(self, dt, *, f, A, p, gate_in, wet):
+    def advance(self, dt, *, f, A, p, gate_in, wet, count_inflow=True):
         """One energy step over ``dt`` (s) with the step's flow: pressure matrix ``A``, pressure
         ``p`` (Pa), nozzle inflow ``gate_in`` (n,) m^3/s; ``f`` the fill fractions at the step start.
         With a feed ``A`` is the triangles' matrix and ``gate_in`` holds the melt the feed delivers to
-        the cavity's nodes."""
+        the cavity's nodes; ``count_inflow=False`` leaves its energy to :meth:`overflow` (the part
+        that fills the entry nodes' feed share is the feed's)."""
         w0 = time.perf_counter()
         n = f.size
         gate_in = np.where(self.feed_only, 0.0, gate_in)
@@ -215,7 +219,8 @@ class ThermalState:
         self.wall_J += dt * float(q_wall.sum())
         self.dissipation_J += dt * float(np.sum(np.where(self.feed_only, 0.0, f)[:, None] * self.area[:, None] * dz
                                                 * heat))
-        self.inflow_J += dt * self.rhoc * float(gate_in.sum()) * (self.proc.melt_temperature - T_ref)
+        if count_inflow:   # (a fill through a feed: counted by the cavity's fill, :meth:`overflow`)
+            self.inflow_J += dt * self.rhoc * float(gate_in.sum()) * (self.proc.melt_temperature - T_ref)
         self.time_s += dt
         self.p_el = self._avg @ p
         self._el_dirty = True   # triangle temperatures and rate factors, recomputed when next needed
@@ -235,6 +240,14 @@ class ThermalState:
             return
         if self.feed_only.any():   # the cavity's share of the control volumes (the feed's is not solved)
             V = self.V_cav
+            # (a fill through a feed: advance() was called with count_inflow=False)
+            # what the feed delivered to an entry node and filled the node's feed share came in at the melt
+            # temperature and stays in the feed: not the cavity's inflow
+            share = self.feed_share * (f_new - f_old)
+            self._net_m3 = self._net_m3 - share
+            # the cavity takes in what it fills (it has no outlet), at the melt temperature
+            self.inflow_J += self.rhoc * float(np.dot(self.V_cav, f_new - f_old)) * (
+                self.proc.melt_temperature - self.proc.mold_temperature)
         m = (f_new - f_old) * V - self._net_m3   # > 0: received overflow, < 0: passed it on, m^3
         m[self.feed_only] = 0.0
         self._net_m3 = None

@@ -6,7 +6,7 @@ developed generalized-Newtonian tube flow at its pressure gradient ``G``: the sh
 
     w(r) = (2 / G) (I1(R G / 2) - I1(r G / 2))
 
-(``I1`` the stress integral of :mod:`moldfiber.solvers.hele_shaw.fluidity``, ``R`` the
+(``I1`` the stress integral of :mod:`moldfiber.solvers.hele_shaw.fluidity`, ``R`` the
 (hydraulic) radius). A material point stays at its radius along a straight element, so the
 orientation at the element's downstream end is the solution of the kinetics over the residence
 time ``length / w(r)`` under the constant velocity gradient of simple shear,
