@@ -1,23 +1,33 @@
 """Predicted against measured fiber orientation in the film-gated PPS-GF30 plate at x50.
 
-Run: ``python benchmarks/film_plate.py`` (the case's default mesh, about 1 min per fill time) or
-``python benchmarks/film_plate.py --fill-times 0.3 0.6 1 2 --size 4e-3 --layers 8`` (a fill-time
-sweep on a coarse mesh). Runs ``cases/film_plate_1mm.toml`` (for each fill time the flow rate is
-the cavity volume over the fill time; the fill time of the reference is not published), reads the
-µCT profile of the reference (``profile_x50.csv`` in ``$MOLDFIBER_UCT_DATA`` or in
-``../shared/reference/uct_film_gated_plate_1mm`` beside the repository;
-half thickness, diagonal components only: mirrored and with the sorted diagonal as eigenvalues,
-see :mod:`moldfiber.io.reference`) and prints at x50:
+Run: ``python benchmarks/film_plate.py`` (the case as shipped), or the whole report::
+
+    python benchmarks/film_plate.py --size 4e-3 --fitted benchmarks/results/film_plate_fit.toml \
+        --ablation --sensitivity --fill-times 0.3 0.6 1 2 \
+        --predict-3mm benchmarks/results/film_plate_3mm_prediction.csv
+
+Runs variants of ``cases/film_plate_1mm.toml`` (:func:`variant`): ``--ablation`` switches one piece
+of physics per row (isotropic inlet at the land's edge or the orientation computed along the feed;
+isothermal or thermal fill and packing; the material preset's or the fitted orientation
+parameters, ``--fitted``: the ``fitted_params.toml`` of ``moldfiber calibrate --profile``);
+``--sensitivity`` the film-gate runner's diameter (4, 5, 6 mm) and the sprue joining it at its
+middle instead of its end (the feed's sizes are not published); ``--fill-times`` the fill time (the
+flow rate is the plate's and land's volume over it; the fill time is not published);
+``--predict-3mm`` the same plate 3.08 mm thick (film land and flow rate scaled with the thickness)
+with the fitted parameters, its x50 profile written as CSV. It reads the µCT profile of the
+reference (``profile_x50.csv`` in ``$MOLDFIBER_UCT_DATA`` or in
+``../shared/reference/uct_film_gated_plate_1mm`` beside the repository; half thickness, diagonal
+components only: mirrored and with the sorted diagonal as eigenvalues, see
+:mod:`moldfiber.io.reference`) and prints for each variant at x50:
 
 - the eigenvalue RMSD (:func:`moldfiber.post.rmsd.eigenvalue_rmsd`);
-- the component RMSD of ``a11, a22, a33`` (x the flow direction, y transverse, z the thickness:
-  the axes of the case's mesh and of the measurement coincide), the same pooling as the
-  eigenvalue RMSD: simulated components interpolated linearly in z/h onto the measured positions,
-  one mean over all positions and the three components;
+- the component RMSD of ``a11, a22, a33`` (:func:`moldfiber.post.rmsd.component_rmsd`; x the flow
+  direction, y transverse, z the thickness: the axes of the case's mesh and of the measurement
+  coincide);
 - the core width, the total thickness over which ``a22 > a11`` (zero crossings of ``a22 - a11``
   interpolated linearly), predicted and measured (the published value is about 0.2 mm).
 
-It writes ``film_plate.png`` (both profiles) and ``film_plate.txt`` (what it prints) into ``--out``.
+It writes ``film_plate.png`` (the profiles) and ``film_plate.txt`` (what it prints) into ``--out``.
 A run that fails (e.g. the packing solver outside its range) is reported in the table and skipped.
 """
 
@@ -44,6 +54,8 @@ REFERENCE = Path(os.environ.get("MOLDFIBER_UCT_DATA")
 THICKNESS_MM = 1.08  # the reference README: measured plate thickness
 #: parameters fitted to the measured profile by ``moldfiber calibrate --profile`` (shipped result)
 FITTED = ROOT / "benchmarks" / "results" / "film_plate_fit.toml"
+#: the same fit to the isothermal case (without [thermal] and [packing])
+FITTED_ISOTHERMAL = ROOT / "benchmarks" / "results" / "film_plate_fit_isothermal.toml"
 #: element size of the docs' validation rows, m (the plate's flow is nearly one-dimensional)
 CHECK_SIZE = 4e-3
 PUBLISHED_CORE_MM = 0.2

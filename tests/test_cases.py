@@ -178,10 +178,10 @@ REGRESSION = {
         "volumetric_shrinkage": (0.027037282868793366, 1e-4, "packing step control"),
     },
     "film_plate_1mm.toml": {
-        "max_pressure_Pa": (73470475.67750229, 1e-6, _WHY),
-        "fill_time_s": (1.0017359931020096, 1e-6, _WHY + " (the last 1 % is pressure-driven)"),
-        "gate_frozen_at_s": (2.0017359931020096, 1e-4, "packing step control: one decision moves it by a step"),
-        "volumetric_shrinkage": (0.03482024678347029, 1e-4, "packing step control"),
+        "max_pressure_Pa": (65852462.53822269, 1e-6, _WHY),
+        "fill_time_s": (1.3886533651786, 1e-6, _WHY + " (the last 1 % is pressure-driven)"),
+        "gate_frozen_at_s": (2.8886533651786, 1e-4, "packing step control: one decision moves it by a step"),
+        "volumetric_shrinkage": (0.042252145970084865, 1e-4, "packing step control"),
     },
     "plate_section.toml": {"max_pressure_Pa": (7476687.636172548, 1e-6, _WHY)},
     "housing_stokes3d.toml": {"max_pressure_Pa": (7562357.767534971, 1e-5,
@@ -292,8 +292,10 @@ def cavity_volume(case):
     if case.numerics.solver == "hele_shaw":
         from moldfiber.io.mesh import load_mesh
 
-        cav = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness)
-        return float(cav.element_areas() @ cav.thickness)
+        cav = load_mesh(case.mesh.file, params=case.mesh.params, thickness=case.mesh.thickness,
+                        feed=case.feed or None)
+        feed = float(cav.line_sections.area @ cav.line_lengths()) if cav.n_lines else 0.0   # sprue, runners
+        return float(cav.element_areas() @ cav.thickness) + feed
     from moldfiber.io.volume_mesh import load_volume_mesh
 
     dim = 2 if case.numerics.solver == "stokes_2d" else 3

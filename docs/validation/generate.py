@@ -464,6 +464,9 @@ def check_film_plate():
         rows += [("isotropic inlet, isothermal, fitted", dict(feed=False, thermal=False, params=fitted)),
                  ("computed feed, isothermal, fitted", dict(thermal=False, params=fitted)),
                  ("computed feed, thermal, fitted", dict(params=fitted))]
+    if fp.FITTED_ISOTHERMAL.is_file():
+        rows.append(("computed feed, isothermal, fitted isothermally",
+                     dict(thermal=False, params=fp.read_fitted(fp.FITTED_ISOTHERMAL))))
     table, profiles = [], []
     measured_core = fp.core_width(ref.z_over_h, ref.components[:, 0], ref.components[:, 1], fp.THICKNESS_MM)
     with tempfile.TemporaryDirectory() as tmp:
@@ -496,7 +499,8 @@ gate, 50 mm from the gate; diagonal components read from the paper's figure, abo
 `cases/film_plate_1mm.toml` at element size {fp.CHECK_SIZE * 1e3:g} mm with its runner and sprue,
 each row switching one piece of physics: the inlet (isotropic at the land's edge, or computed
 along the feed), the heat transfer (isothermal, or thermal fill and packing), the orientation
-parameters (the material preset's, or fitted to this profile; {fit_note}). The material data and
+parameters (the material preset's, or fitted to this profile; {fit_note}; the last row's
+parameters were fitted to the isothermal case, `film_plate_fit_isothermal.toml`). The material data and
 the feed's sizes are generic or assumed (the case file says which). Core: the thickness where
 a22 > a11; measured {measured_core:.2f} mm (published: about 0.2 mm).
 
