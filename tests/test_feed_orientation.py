@@ -17,6 +17,7 @@ from moldfiber.physics.rheology import make_viscosity
 from moldfiber.solvers.hele_shaw import FillSettings, fill
 from moldfiber.solvers.hele_shaw.fluidity import stress_integrals
 from moldfiber.solvers.hele_shaw.gapwise import layer_positions
+from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
 from moldfiber.solvers.transport.feed import FeedOrientation
 from moldfiber.solvers.transport.orientation import fountain_layers
 
@@ -145,17 +146,21 @@ def test_balanced_tree_delivers_mirror_images():
     assert np.abs(A[i] - np.eye(3) / 3).max() > 0.05   # and the feed did orient the melt
 
 
-def test_thermal_fill_through_a_feed_at_the_melt_temperature():
-    """With the mold at the melt temperature a thermal fill through a feed is the isothermal fill, the
-    feed's nodes stay at the melt temperature and nothing is exchanged."""
+def _pbt():
+    """The PBT-GF30 preset's thermal material, its viscosity at 533.15 K and the preset's tables."""
     from moldfiber.io.materials import load_material
     from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
-    from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
 
     pbt = load_material("pbt_gf30")
     mat = ThermalMaterial(**{k: pbt["thermal"][k] for k in ("density", "heat_capacity", "conductivity",
                                                               "no_flow_temperature")})
-    visc = make_viscosity(pbt["viscosity"], temperature=533.15)
+    return mat, make_viscosity(pbt["viscosity"], temperature=533.15), pbt
+
+
+def test_thermal_fill_through_a_feed_at_the_melt_temperature():
+    """With the mold at the melt temperature a thermal fill through a feed is the isothermal fill, the
+    feed's nodes stay at the melt temperature and nothing is exchanged."""
+    mat, visc, _ = _pbt()
     cav, _ = runner_and_plate(n_line=10)
     iso = fill(cav, visc, flow_rate=Q, settings=FillSettings(layers=12))
     hot = ThermalProcess(material=mat, melt_temperature=533.15, mold_temperature=533.15, viscous_heating=False)
@@ -169,14 +174,7 @@ def test_thermal_fill_through_a_feed_at_the_melt_temperature():
 def test_thermal_fill_through_a_feed_conserves_energy():
     """A cold mold: the cavity cools, the feed's nodes stay at the melt temperature, and the cavity's
     energy balance closes (the feed delivers its melt at the melt temperature)."""
-    from moldfiber.io.materials import load_material
-    from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
-    from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
-
-    pbt = load_material("pbt_gf30")
-    mat = ThermalMaterial(**{k: pbt["thermal"][k] for k in ("density", "heat_capacity", "conductivity",
-                                                              "no_flow_temperature")})
-    visc = make_viscosity(pbt["viscosity"], temperature=533.15)
+    mat, visc, _ = _pbt()
     cav, _ = runner_and_plate(n_line=10)
     cold = ThermalProcess(material=mat, melt_temperature=533.15, mold_temperature=353.15)
     th = fill(cav, visc, flow_rate=Q, settings=FillSettings(layers=12), thermal=cold)
@@ -214,16 +212,10 @@ def test_fountain_deposit_matches_the_newtonian_flow_shares():
 def test_packing_through_a_feed():
     """Packing after a thermal fill through a feed: the holding pressure acts at the cavity's entry node,
     melt flows in as the cavity cools, and the mass bookkeeping closes (the feed's nodes are no part of it)."""
-    from moldfiber.io.materials import load_material
     from moldfiber.physics.pvt import make_tait
-    from moldfiber.solvers.hele_shaw.energy import ThermalMaterial
     from moldfiber.solvers.hele_shaw.packing import PackingSettings
-    from moldfiber.solvers.hele_shaw.thermal_fill import ThermalProcess
 
-    pbt = load_material("pbt_gf30")
-    mat = ThermalMaterial(**{k: pbt["thermal"][k] for k in ("density", "heat_capacity", "conductivity",
-                                                              "no_flow_temperature")})
-    visc = make_viscosity(pbt["viscosity"], temperature=533.15)
+    mat, visc, pbt = _pbt()
     cav, entry = runner_and_plate(n_line=10)
     cold = ThermalProcess(material=mat, melt_temperature=533.15, mold_temperature=353.15)
     pk = PackingSettings(pvt=make_tait(pbt["pvt"]), pressure_profile=((0.0, 3e7), (2.0, 3e7)), steps=8)
