@@ -273,7 +273,9 @@ def fit_profiles(case_path, references, out_dir, *, bounds=None, runner=None, se
               "best_profiles": rec_best.get("profiles")}
     (out_dir / "calibration_profile.json").write_text(json.dumps(report, indent=1))
     _write_toml(out_dir / "fitted_params.toml", fitted, report)
-    _plot(out_dir / "calibration_profile.png", report)
+    from moldfiber.post.calibration_plots import plot_profile_fit
+
+    plot_profile_fit(out_dir / "calibration_profile.png", report)
     return report
 
 
@@ -293,34 +295,3 @@ def _write_toml(path, params, report):
         lines.append(f"\n[orientation.params.{k}]")
         lines += [f"{kk} = {float(vv)!r}" for kk, vv in t.items()]
     Path(path).write_text("\n".join(lines) + "\n")
-
-
-def _plot(path, report):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from moldfiber.io.reference import read_orientation_profile
-
-    probes = report.get("best_profiles") or {}
-    fig, axes = plt.subplots(len(probes) or 1, 3, figsize=(12, 4.2 * max(len(probes), 1)), squeeze=False)
-    for row, (probe, prof) in enumerate(probes.items()):
-        ref_path = report["references"][probe]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            ref = read_orientation_profile(ref_path)
-        z, c = np.array(prof["z_over_h"]), np.array(prof["components"])
-        for k, name in enumerate(("a11", "a22", "a33")):
-            ax = axes[row, k]
-            ax.plot(ref.components[:, k], ref.z_over_h, "ko", label="measured")
-            ax.plot(c[:, k], z, "-", label="fitted")
-            ax.set_xlim(0, 1)
-            ax.set_xlabel(f"{name} at {probe}")
-            ax.grid(alpha=0.3)
-        axes[row, 0].set_ylabel("z / h")
-    axes[0, 0].legend()
-    fig.suptitle(f"calibrate --profile: eigenvalue RMSD {report['rmsd']:.3f}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

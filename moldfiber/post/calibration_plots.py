@@ -19,7 +19,7 @@ from moldfiber.io.jsonable import to_jsonable
 from moldfiber.solvers.calibrate.objective import Objective
 
 __all__ = ["write_model_toml", "write_flow_dependent_toml", "write_report", "plot_fit", "write_outputs",
-           "write_flow_dependent_outputs"]
+           "write_flow_dependent_outputs", "plot_profile_fit"]
 
 logger = logging.getLogger(__name__)
 
@@ -159,3 +159,37 @@ def write_flow_dependent_outputs(out_dir, fit, shear_curves, elongation_curves, 
     files["json"].write_text(json.dumps(to_jsonable(summary), indent=1))
     logger.info("flow-dependent fit outputs in %s", d)
     return {k: str(v) for k, v in files.items()}
+
+
+def plot_profile_fit(path, report):
+    """PNG of measured against fitted through-thickness profiles (``a11, a22, a33`` per probe) of a
+    :func:`moldfiber.pipeline.calibrate_profile.fit_profiles` report."""
+    import warnings
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from moldfiber.io.reference import read_orientation_profile
+
+    probes = report.get("best_profiles") or {}
+    rows = max(len(probes), 1)
+    fig = Figure(figsize=(12, 4.2 * rows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 3, squeeze=False)
+    for row, (probe, prof) in enumerate(probes.items()):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)   # a diagonal-only measurement
+            ref = read_orientation_profile(report["references"][probe])
+        z, c = np.array(prof["z_over_h"]), np.array(prof["components"])
+        for k, name in enumerate(("a11", "a22", "a33")):
+            ax = axes[row, k]
+            ax.plot(ref.components[:, k], ref.z_over_h, "ko", label="measured")
+            ax.plot(c[:, k], z, "-", label="fitted")
+            ax.set_xlim(0, 1)
+            ax.set_xlabel(f"{name} at {probe}")
+            ax.grid(alpha=0.3)
+        axes[row, 0].set_ylabel("z / h")
+    axes[0, 0].legend()
+    fig.suptitle(f"calibrate --profile: eigenvalue RMSD {report['rmsd']:.3f}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
