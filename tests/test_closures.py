@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import random_orientation, random_rotation, random_unit_vectors
 
-from moldfiber.physics.closures import CLOSURES, fourth_order
+from moldfiber.physics.closures import CLOSURES, NOT_TRACE_PRESERVING, fourth_order
 from moldfiber.physics.closures import contract_point
 from moldfiber.physics.tensors import eigh_sym
 
@@ -36,6 +36,9 @@ def test_normalisation(rng, closure):
     A = random_orientation(rng, 200)
     A4 = fourth_order(A, closure)
     err = np.max(np.abs(np.einsum("...ijkk->...ij", A4) - A))
+    if closure in NOT_TRACE_PRESERVING:  # the stated defect (Karl et al. 2021), asserted to be real
+        assert err > 1e-2, f"{closure} contracts to A after all: update NOT_TRACE_PRESERVING"
+        return
     assert err < 1e-13, f"{closure}: max |A_ijkk - A_ij| = {err:.3e}"
     err = np.max(np.abs(np.einsum("...iijj->...", A4) - 1.0))
     assert err < 1e-13, f"{closure}: max |A_iijj - 1| = {err:.3e}"
@@ -84,6 +87,10 @@ EXACTNESS = {
     "ibof":      (0.0, 1e-3),    # exact isotropic state built into the fit; aligned 6.5e-4 measured
     "orf":       (5e-3, 3.5e-2),  # measured 3.9e-3 and 2.6e-2
     "orw3":      (8e-4, 6e-4),   # measured 5.6e-4 and 3.9e-4
+    "symmetric_quadratic": (0.0, 0.0),  # S(A, A) normalised: exact at both ends
+    "symmetric_implicit": (0.0, 0.0),   # B = A at both ends
+    "implicit_hybrid": (0.0, 0.0),
+    "exact":     (0.0, 5e-10),   # the aligned limit through the eigenvalue floor 1e-10: 2.2e-10 measured
 }
 
 
@@ -139,9 +146,12 @@ def test_contraction_trace(rng, closure):
     X = 0.5 * (X + np.swapaxes(X, -1, -2))
     lhs = np.einsum("niikl,nkl->n", fourth_order(A, closure), X)
     rhs = np.einsum("nij,nij->n", A, X)
+    if closure in NOT_TRACE_PRESERVING:
+        assert np.max(np.abs(lhs - rhs)) > 1e-2
+        return
     assert np.max(np.abs(lhs - rhs)) < 1e-13
 
 
 def test_unknown_closure_in_fourth_order():
-    with pytest.raises(ValueError, match="unknown closure 'exact'.*valid closures: linear"):
-        fourth_order(I / 3.0, "exact")
+    with pytest.raises(ValueError, match="unknown closure 'exakt'.*valid closures: linear"):
+        fourth_order(I / 3.0, "exakt")

@@ -198,8 +198,8 @@ def test_unknown_closure():
     with pytest.raises(ValueError, match=r"unknown closure 'IBOF2'; valid closures: linear, quadratic, hybrid, "
                                          r"ibof, orf, orw3"):
         rate(A_ISO, L_SHEAR, closure="IBOF2", **PARD_RSC)
-    with pytest.raises(ValueError, match=r"unknown closure 'exact'"):
-        integrate(A_ISO, L_SHEAR, 1.0, closure="exact", **PARD_RSC)
+    with pytest.raises(ValueError, match=r"unknown closure 'exakt'"):
+        integrate(A_ISO, L_SHEAR, 1.0, closure="exakt", **PARD_RSC)
 
 
 def test_closure_names_are_case_insensitive():

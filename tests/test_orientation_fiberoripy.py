@@ -15,7 +15,13 @@ Model correspondence (moldfiber -> fiberoripy):
   ``lambda_k`` (Lagrange interpolation; exact for distinct eigenvalues,
   because C and A share their eigenvectors);
 * mrd (seed eq. 32, ``2 gd (C - tr C A)``) has no fiberoripy counterpart:
-  checked here against a two-line formula on top of fiberoripy's Jeffery term.
+  checked here against a two-line formula on top of fiberoripy's Jeffery term;
+* iard -> ``iard_ode`` (``Ci``, ``Cm``); iard_rpr -> ``iardrpr_ode``; pard_rpr ->
+  ``pardrpr_ode`` (fiberoripy has no beta there: beta = 0); maier_saupe -> ``maier_saupe_ode``.
+
+Closures: fiberoripy's names are SQC, SIQ and SIHYB for symmetric_quadratic,
+symmetric_implicit and implicit_hybrid; it has no exact closure (tested in
+``test_exact_closure.py`` against quadrature and the ODF solver).
 """
 
 import numpy as np
@@ -34,6 +40,10 @@ N = 12          # random points per (model, closure)
 TOL = 1e-10     # absolute rate tolerance per unit |L|
 XI = 0.95       # a shape factor != 1 so that the xi terms are exercised
 FO_CLOSURE = {name: name.upper() for name in CLOSURES}
+FO_CLOSURE.update(symmetric_quadratic="SQC", symmetric_implicit="SIQ", implicit_hybrid="SIHYB")
+del FO_CLOSURE["exact"]  # fiberoripy has none
+SHARED = list(FO_CLOSURE)
+RPR = {"alpha": 0.6, "beta": 0.3}
 
 
 def _interp_coefficients(lam, values):
@@ -72,6 +82,11 @@ CASES = {
                 {"Ci": T["CI"], "D1": T["D1"], "D2": T["D2"], "D3": T["D3"]}),
     "mrd": ({"CI": T["CI"], "D1": T["D1"], "D2": T["D2"], "D3": T["D3"]}, _fo_mrd_eq32,
             {"Ci": T["CI"], "D1": T["D1"], "D2": T["D2"], "D3": T["D3"]}),
+    "iard": ({"CI": T["CI"], "CM": 0.6}, fo.iard_ode, {"Ci": T["CI"], "Cm": 0.6}),
+    "iard_rpr": ({"CI": T["CI"], "CM": 0.6, **RPR}, fo.iardrpr_ode, {"Ci": T["CI"], "Cm": 0.6, **RPR}),
+    "pard_rpr": ({"CI": T["CI"], "omega": T["omega"], "alpha": RPR["alpha"]}, fo.pardrpr_ode,
+                 {"Ci": T["CI"], "Omega": T["omega"], "alpha": RPR["alpha"]}),
+    "maier_saupe": ({"CI": T["CI"], "U0": 0.05}, fo.maier_saupe_ode, {"Ci": T["CI"], "U0": 0.05}),
 }
 
 
@@ -88,7 +103,7 @@ def test_every_registry_model_has_a_reference():
     assert set(MODELS) == set(CASES), "a new model needs an entry in CASES (an independent reference)"
 
 
-@pytest.mark.parametrize("closure", list(CLOSURES))
+@pytest.mark.parametrize("closure", SHARED)
 @pytest.mark.parametrize("model", list(CASES))
 @pytest.mark.parametrize("scale", [1.0, 1e3])
 def test_rate_matches_fiberoripy(rng, model, closure, scale):
@@ -103,13 +118,15 @@ def test_rate_matches_fiberoripy(rng, model, closure, scale):
     assert np.max(np.abs(ref)) > 0.1 * scale
 
 
-@pytest.mark.parametrize("closure", list(CLOSURES))
+@pytest.mark.parametrize("closure", SHARED)
 def test_fourth_order_matches_fiberoripy(rng, closure):
     A = random_orientation(rng, 50, min_gap=0.01)
     ours = fourth_order(A, closure)
     ref = compute_closure(A, FO_CLOSURE[closure])
     err = np.max(np.abs(ours - ref))
     assert err <= 1e-13, f"{closure}: max |A4 - fiberoripy| = {err:.3e}"
+    # not vacuous: A4 differs from the isotropic one
+    assert np.max(np.abs(ref - fourth_order(np.eye(3) / 3.0, "linear"))) > 0.05
 
 
 def _fiberoripy_integrate(func, kwargs, A0, L, t_end, closure):

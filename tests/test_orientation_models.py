@@ -18,6 +18,7 @@ from moldfiber.physics.kinetics import MODEL_NAMES, rate
 from moldfiber.physics.models import MODELS
 from moldfiber.physics.flowtype import manas_zloczower
 from moldfiber.physics.flowtype import manas_zloczower_numpy
+from moldfiber.physics.closures import NOT_TRACE_PRESERVING
 from moldfiber.physics.models import C_PRINCIPAL
 
 SHEAR = {"CI": 0.012, "omega": 0.65, "kappa": 0.28}   # PBT-GF30, seed Table 7
@@ -33,11 +34,11 @@ def params_for(model, **override):
 
 
 def zero_interaction(model):
-    """Parameters with no fiber interaction: CI = 0, b's = 0, kappa = 1."""
+    """Parameters with no fiber interaction: CI = 0, b's = 0, U0 = 0, kappa = 1, no RPR (alpha = 0)."""
     if model == "flow_dependent":
         return {"shear": {"CI": 0.0, "omega": 0.65, "kappa": 1.0}, "elongation": {"CI": 0.0}}
     spec = MODELS[model]
-    over = {k: 0.0 for k in ("CI", "b1", "b2", "b3", "b4", "b5") if k in (*spec.required, *spec.optional)}
+    over = {k: 0.0 for k in ("CI", "b1", "b2", "b3", "b4", "b5", "U0", "alpha") if k in (*spec.required, *spec.optional)}
     if "kappa" in spec.required:
         over["kappa"] = 1.0
     return typical_params(spec, **over)
@@ -66,7 +67,10 @@ def test_rate_symmetric_traceless(rng, model, closure):
     assert r.shape == A.shape
     assert np.array_equal(r, np.swapaxes(r, -1, -2)), f"{model}/{closure}: rate not symmetric"
     tr = np.max(np.abs(np.trace(r, axis1=-2, axis2=-1)))
-    assert tr < 1e-13, f"{model}/{closure}: max |tr dA/dt| = {tr:.3e}"
+    if closure in NOT_TRACE_PRESERVING:  # its stated defect, asserted
+        assert tr > 1e-3, f"{closure} keeps the trace after all: update NOT_TRACE_PRESERVING"
+    else:
+        assert tr < 1e-13, f"{model}/{closure}: max |tr dA/dt| = {tr:.3e}"
     assert np.all(r[:3] == 0.0), f"{model}/{closure}: nonzero rate without flow (L = 0)"
 
 
@@ -151,9 +155,10 @@ def test_twin_at_degenerate_orientations():
 
     Where eigenvalues repeat, the eigenvectors inside the repeated eigenspace are
     an arbitrary choice, and the principal-frame diffusion C = CI R diag(D) R^T
-    (pard, pard_rsc, mrd, mrd_ard, flow_dependent) depends on it: numpy's eigh
-    and the Jacobi kernel order e2, e3 of diag(1, 0, 0) differently. So the two
-    backends are only compared for the models without a principal-frame C.
+    (pard, pard_rsc, mrd, mrd_ard, flow_dependent) and the RPR term (iard_rpr,
+    pard_rpr) depend on it: numpy's eigh and the Jacobi kernel order e2, e3 of
+    diag(1, 0, 0) differently. So the two backends are only compared for the
+    models without a principal-frame C or RPR.
     """
     A = np.array([np.eye(3) / 3.0, np.diag([1.0, 0, 0]), np.diag([0.5, 0.25, 0.25]), np.diag([0.5, 0.5, 0])])
     compared = 0
@@ -164,7 +169,7 @@ def test_twin_at_degenerate_orientations():
             assert np.all(np.isfinite(fast)), model
             assert np.array_equal(fast, np.swapaxes(fast, -1, -2)), model
             assert np.max(np.abs(np.trace(fast, axis1=-2, axis2=-1))) < 1e-14, model
-            if model == "flow_dependent" or MODELS[model].ckind == C_PRINCIPAL:
+            if model == "flow_dependent" or MODELS[model].ckind == C_PRINCIPAL or MODELS[model].rpr:
                 continue
             slow = rate(A, L, model=model, backend="numpy", **p)
             assert np.max(np.abs(fast - slow)) < 1e-13, model

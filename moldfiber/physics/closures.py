@@ -14,6 +14,13 @@ Advani, Tucker, J. Rheol. 31 (1987) 751, doi:10.1122/1.549945 (linear, quadratic
 Chung, Kwon, J. Rheol. 46 (2002) 169, doi:10.1122/1.1423312 (IBOF).
 Cintra, Tucker, J. Rheol. 39 (1995) 1095, doi:10.1122/1.550630 (ORF).
 Chung, Kwon, Polym. Compos. 22 (2001) 636, doi:10.1002/pc.10566 (ORW3).
+Karl, Gatti, Frohnapfel, Boehlke, J. Rheol. 65 (2021) 999, doi:10.1122/8.0000245
+(symmetric quadratic; it does not contract to its A: ``A4:I != A`` in general).
+Karl, Schneider, Boehlke, J. Non-Newton. Fluid Mech. 318 (2023) 105049,
+doi:10.1016/j.jnnfm.2023.105049 (symmetric implicit, implicit hybrid).
+Montgomery-Smith, He, Jack, Smith, J. Fluid Mech. 680 (2011) 321, doi:10.1017/jfm.2011.165 and
+Montgomery-Smith, Jack, Smith, J. Non-Newton. Fluid Mech. 166 (2011) 343,
+doi:10.1016/j.jnnfm.2010.12.010 (the exact closure; ``exact``, see :func:`exact_moduli`).
 """
 
 from itertools import permutations
@@ -23,10 +30,13 @@ import numpy as np
 from moldfiber.jit import jit
 from moldfiber.physics.tensors import matmul as _matmul
 
-LINEAR, QUADRATIC, HYBRID, IBOF, ORF, ORW3 = range(6)
+LINEAR, QUADRATIC, HYBRID, IBOF, ORF, ORW3, SQC, SIQ, SIHYB, EXACT = range(10)
 
 #: Closure registry: user name -> kernel code.
-CLOSURES = {"linear": LINEAR, "quadratic": QUADRATIC, "hybrid": HYBRID, "ibof": IBOF, "orf": ORF, "orw3": ORW3}
+CLOSURES = {"linear": LINEAR, "quadratic": QUADRATIC, "hybrid": HYBRID, "ibof": IBOF, "orf": ORF, "orw3": ORW3,
+            "symmetric_quadratic": SQC, "symmetric_implicit": SIQ, "implicit_hybrid": SIHYB, "exact": EXACT}
+#: closures with ``A4:I != A``: a model rate with them is not traceless, so tr A drifts in time
+NOT_TRACE_PRESERVING = frozenset({"symmetric_quadratic"})
 
 # Chung & Kwon (2002) IBOF: beta3, beta4, beta6 as 5th-order polynomials in the
 # invariants II, III (21 coefficients each; order of terms in _ibof_terms).
@@ -139,6 +149,218 @@ def _orthotropic_moduli(coef, lam, Md, Mo):
     Md[0, 1] = Md[1, 0] = Mo[0, 1] = Mo[1, 0] = 0.5 * (f0 + f1 - f2)
 
 
+# --------------------------------------------------------------------------
+# implicit closures (Karl et al.): A4 = fully symmetric dyads of a tensor B
+# coaxial with A, its eigenvalues mu from a scalar Newton solve
+# --------------------------------------------------------------------------
+@jit
+def _siq_mu(lam, mu):
+    """Symmetric implicit closure: ``mu_i = sqrt(1.5 lam_i + s^2) - s`` with ``sum mu = 4 s``."""
+    s = 1.0
+    for _ in range(60):
+        g = 7.0 * s
+        dg = 7.0
+        for i in range(3):
+            r = np.sqrt(1.5 * lam[i] + s * s)
+            g -= r
+            dg -= s / r
+        ds = g / dg
+        s -= ds
+        if abs(ds) <= 1e-16 * (1.0 + abs(s)):
+            break
+    for i in range(3):  # sqrt(1.5 l + s^2) - s without cancellation
+        mu[i] = 1.5 * lam[i] / (np.sqrt(1.5 * lam[i] + s * s) + s)
+
+
+@jit
+def _sihyb_mu(lam, k, mu):
+    """Implicit hybrid closure: B's eigenvalues ``mu`` at the root s of ``4 s = sum mu(s)``.
+
+    ``mu_i = (sqrt(q^2 + k (1.5 lam_i - p)) - q) / k`` with ``q = (3 + (4 s - 3) k)/4``,
+    ``p = 3 (1 - k)(4 s - 1)/14`` (Karl et al.'s a = 2q/k, b = p/k), written as
+    ``(1.5 lam_i - p) / (q + sqrt(...))`` so that it holds down to k = 0 (isotropic A, B = A).
+    """
+    s = 1.0
+    dp = 6.0 * (1.0 - k) / 7.0
+    for _ in range(80):
+        q = 0.25 * (3.0 + (4.0 * s - 3.0) * k)
+        p = 3.0 * (1.0 - k) * (4.0 * s - 1.0) / 14.0
+        g = 4.0 * s
+        dg = 4.0
+        for i in range(3):
+            n = 1.5 * lam[i] - p
+            y = max(q * q + k * n, 0.0)
+            r = np.sqrt(y)
+            den = q + r
+            dden = k + (2.0 * q * k - k * dp) / (2.0 * r) if r > 0.0 else k
+            g -= n / den
+            dg -= (-dp * den - n * dden) / (den * den)
+        ds = g / dg
+        s -= ds
+        if abs(ds) <= 1e-16 * (1.0 + abs(s)):
+            break
+    q = 0.25 * (3.0 + (4.0 * s - 3.0) * k)
+    p = 3.0 * (1.0 - k) * (4.0 * s - 1.0) / 14.0
+    for i in range(3):
+        n = 1.5 * lam[i] - p
+        mu[i] = n / (q + np.sqrt(max(q * q + k * n, 0.0)))
+
+
+# --------------------------------------------------------------------------
+# exact closure: the fourth moment of the angular central Gaussian (ACG)
+# psi(p) ~ (p.B^-1.p)^(-3/2) whose second moment is A
+# --------------------------------------------------------------------------
+@jit
+def carlson_rd(x, y, z):
+    """Carlson's symmetric elliptic integral ``R_D(x, y, z) = 3/2 int_0^inf dt /
+    (sqrt((t+x)(t+y)) (t+z)^(3/2))`` by duplication (Carlson 1995, relative error ~1e-16)."""
+    c1, c2, c3, c4 = 3.0 / 14.0, 1.0 / 6.0, 9.0 / 22.0, 3.0 / 26.0
+    c5, c6 = 0.25 * c3, 1.5 * c4
+    total = 0.0
+    fac = 1.0
+    for _ in range(200):
+        sx, sy, sz = np.sqrt(x), np.sqrt(y), np.sqrt(z)
+        lamb = sx * (sy + sz) + sy * sz
+        total += fac / (sz * (z + lamb))
+        fac *= 0.25
+        x = 0.25 * (x + lamb)
+        y = 0.25 * (y + lamb)
+        z = 0.25 * (z + lamb)
+        ave = 0.2 * (x + y + 3.0 * z)
+        dx = (ave - x) / ave
+        dy = (ave - y) / ave
+        dz = (ave - z) / ave
+        if max(abs(dx), abs(dy), abs(dz)) < 1e-3:
+            break
+    ea = dx * dy
+    eb = dz * dz
+    ec = ea - eb
+    ed = ea - 6.0 * eb
+    ee = ed + ec + ec
+    return 3.0 * total + fac * (1.0 + ed * (-c1 + c5 * ed - c6 * dz * ee)
+                                + dz * (c2 * ee + dz * (-c3 * ec + dz * c4 * ea))) / (ave * np.sqrt(ave))
+
+
+EXACT_GAP = 1e-5  # relative gap of two B eigenvalues below which the pair is treated as degenerate
+
+
+@jit
+def acg_moments(b, A2, A4):
+    """Second and fourth moments of the ACG distribution of principal ``b`` (any scale).
+
+    ``A2[i] = <p_i^2> = R_D(1/b_j, 1/b_k, 1/b_i) / (3 sqrt(b_1 b_2 b_3))`` and, for i != j,
+    ``A4[i, j] = <p_i^2 p_j^2> = (b_i A2_j - b_j A2_i) / (2 (b_i - b_j))``; a pair of
+    (relative) gap below EXACT_GAP takes the transversely isotropic limit
+    ``(A2_i - A4_ik + A2_j - A4_jk)/8`` (error of second order in the gap); if more than
+    one pair is degenerate (A nearly isotropic) ``A4`` is the linear closure's (also
+    exact to second order). ``A4[i, i] = A2_i - sum_{j != i} A4[i, j]``.
+    """
+    bs = b[0] * b[1] * b[2]
+    for i in range(3):
+        j = (i + 1) % 3
+        k = (i + 2) % 3
+        A2[i] = carlson_rd(1.0 / b[j], 1.0 / b[k], 1.0 / b[i]) / (3.0 * np.sqrt(bs))
+    deg01 = abs(b[0] - b[1]) <= EXACT_GAP * max(b[0], b[1])
+    deg02 = abs(b[0] - b[2]) <= EXACT_GAP * max(b[0], b[2])
+    deg12 = abs(b[1] - b[2]) <= EXACT_GAP * max(b[1], b[2])
+    ndeg = int(deg01) + int(deg02) + int(deg12)
+    if ndeg > 1:  # linear closure: A_iijj = (A_i + A_j)/7 - 1/35
+        for i in range(3):
+            for j in range(3):
+                A4[i, j] = (A2[i] + A2[j]) / 7.0 - 1.0 / 35.0
+    else:
+        for i in range(3):
+            for j in range(i + 1, 3):
+                A4[i, j] = A4[j, i] = (b[i] * A2[j] - b[j] * A2[i]) / (2.0 * (b[i] - b[j])) \
+                    if b[i] != b[j] else 0.0
+        if ndeg == 1:
+            i, j = (0, 1) if deg01 else ((0, 2) if deg02 else (1, 2))
+            k = 3 - i - j
+            A4[i, j] = A4[j, i] = 0.125 * (A2[i] - A4[i, k] + A2[j] - A4[j, k])
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            if j != i:
+                s += A4[i, j]
+        A4[i, i] = A2[i] - s
+
+
+EXACT_FLOOR = 1e-10  # eigenvalues of A are raised to this (then renormalised): the planar and aligned limits
+
+
+@jit
+def acg_from_a(lam, b, A2, A4):
+    """Principal ``b`` (normalised b_3 = 1) of the ACG whose second moment has the
+    eigenvalues ``lam`` (descending), by Newton in ``log b`` on ``A2(b) = lam`` (Jacobian
+    ``d A2_i / d log b_j = -A4_ij``, i != j; steps capped at 3, a fixed-point step
+    ``2 log(lam / A2)`` where the Jacobian is singular); ``A2``, ``A4`` hold its moments
+    on return. Eigenvalues below EXACT_FLOOR are raised to it, which changes A4 by about
+    EXACT_FLOOR."""
+    l0 = max(lam[0], EXACT_FLOOR)
+    l1 = max(lam[1], EXACT_FLOOR)
+    l2 = max(lam[2], EXACT_FLOOR)
+    t = l0 + l1 + l2
+    l0 /= t
+    l1 /= t
+    l2 /= t
+    y0 = 1.5 * np.log(l0 / l2)
+    y1 = 1.5 * np.log(l1 / l2)
+    for _ in range(60):
+        b[0] = np.exp(y0)
+        b[1] = np.exp(y1)
+        b[2] = 1.0
+        acg_moments(b, A2, A4)
+        r0 = A2[0] - l0
+        r1 = A2[1] - l1
+        if max(abs(r0), abs(r1)) <= 2e-16:
+            break
+        j00 = A4[0, 1] + A4[0, 2]
+        j11 = A4[0, 1] + A4[1, 2]
+        j01 = -A4[0, 1]
+        det = j00 * j11 - j01 * j01
+        d0 = d1 = np.inf
+        if det > 0.0:
+            d0 = -(j11 * r0 - j01 * r1) / det
+            d1 = -(j00 * r1 - j01 * r0) / det
+        if not (abs(d0) < 1e300 and abs(d1) < 1e300):
+            g2 = 2.0 * np.log(l2 / A2[2])
+            d0 = 2.0 * np.log(l0 / A2[0]) - g2
+            d1 = 2.0 * np.log(l1 / A2[1]) - g2
+        m = max(abs(d0), abs(d1))
+        if m > 3.0:
+            d0 *= 3.0 / m
+            d1 *= 3.0 / m
+        if m < 1e-15:
+            break
+        y0 += d0
+        y1 += d1
+
+
+@jit
+def exact_moduli(lam, Md, Mo):
+    """The exact closure in the principal frame: the ACG fourth moments with second moment A.
+
+    Exact for Jeffery's equation from an isotropic start (the distribution stays an
+    ACG with ``B = F F^T``, F the flow map of ``W + xi D``; Montgomery-Smith et al. 2011);
+    the fast exact closure (FEC) integrates the same closed equation through B, here B
+    is recovered from A at each evaluation (a few Newton steps on Carlson integrals).
+    """
+    b = np.empty(3)
+    A2 = np.empty(3)
+    A4 = np.empty((3, 3))
+    acg_from_a(lam, b, A2, A4)
+    for i in range(3):
+        for j in range(3):
+            Md[i, j] = A4[i, j]
+            Mo[i, j] = A4[i, j] if i != j else 0.0
+    for i in range(3):  # keep A4:I = A exactly for the given A
+        s = 0.0
+        for j in range(3):
+            if j != i:
+                s += A4[i, j]
+        Md[i, i] = lam[i] - s
+
+
 @jit
 def closure_moduli(closure, lam, Md, Mo):
     """The closure in the principal frame of A (eigenvalues ``lam``, descending).
@@ -167,8 +389,22 @@ def closure_moduli(closure, lam, Md, Mo):
                 Mo[i, j] = 0.0
     elif closure == ORF:
         _orthotropic_moduli(ORF_COEF, lam, Md, Mo)
-    else:
+    elif closure == ORW3:
         _orthotropic_moduli(ORW3_COEF, lam, Md, Mo)
+    elif closure == SQC:  # S(A, A) / ((1 + 2 A:A)/3)
+        n = (1.0 + 2.0 * (lam[0] * lam[0] + lam[1] * lam[1] + lam[2] * lam[2])) / 3.0
+        _dyad_moduli(0.0, 0.0, 1.0 / n, 0.0, 0.0, 0.0, lam, Md, Mo)
+    elif closure == SIQ:  # S(B, B)
+        mu = np.empty(3)
+        _siq_mu(lam, mu)
+        _dyad_moduli(0.0, 0.0, 1.0, 0.0, 0.0, 0.0, mu, Md, Mo)
+    elif closure == SIHYB:  # (1 - k)(-3/35 S(I, I) + 6/7 S(I, B)) + k S(B, B)
+        k = 1.0 - 27.0 * lam[0] * lam[1] * lam[2]
+        mu = np.empty(3)
+        _sihyb_mu(lam, k, mu)
+        _dyad_moduli(-3.0 / 35.0 * (1.0 - k), 6.0 / 7.0 * (1.0 - k), k, 0.0, 0.0, 0.0, mu, Md, Mo)
+    else:
+        exact_moduli(lam, Md, Mo)
 
 
 @jit
@@ -239,6 +475,8 @@ def fourth_order(A, closure="ibof"):
         return sum(bk * _symmetrize4(dyad(p, q)) for bk, (p, q) in zip(b, pairs))
     lam, R = np.linalg.eigh(A)
     lam, R = lam[..., ::-1], R[..., ::-1]
+    if code in (SQC, SIQ, SIHYB, EXACT):
+        return _from_moduli(code, lam, R)
     coef = ORF_COEF if code == ORF else ORW3_COEF
     t = np.stack(np.broadcast_arrays(*_orth_terms.py_func(lam[..., 0], lam[..., 1])), axis=-1)
     Ad = np.einsum("rk,...k->...r", coef, t)
@@ -252,6 +490,25 @@ def fourth_order(A, closure="ibof"):
     for (i, j), v in off.items():
         for idx in ((i, i, j, j), (j, j, i, i), (i, j, i, j), (j, i, j, i), (i, j, j, i), (j, i, i, j)):
             Ah[(...,) + idx] = v
+    return np.einsum("...im,...jn,...ko,...lp,...mnop->...ijkl", R, R, R, R, Ah)
+
+
+def _from_moduli(code, lam, R):
+    """Full A4 from the kernel's principal moduli (the implicit and exact closures)."""
+    flat = lam.reshape(-1, 3)
+    Ah = np.zeros((flat.shape[0], 3, 3, 3, 3))
+    Md = np.empty((3, 3))
+    Mo = np.empty((3, 3))
+    for m, l in enumerate(flat):
+        closure_moduli(code, np.ascontiguousarray(l), Md, Mo)
+        for i in range(3):
+            for j in range(3):
+                if i == j:
+                    Ah[m, i, i, i, i] = Md[i, i]
+                else:
+                    Ah[m, i, i, j, j] = Md[i, j]
+                    Ah[m, i, j, i, j] = Ah[m, i, j, j, i] = Mo[i, j]
+    Ah = Ah.reshape(lam.shape[:-1] + (3, 3, 3, 3))
     return np.einsum("...im,...jn,...ko,...lp,...mnop->...ijkl", R, R, R, R, Ah)
 
 

@@ -28,6 +28,8 @@ from moldfiber.physics.models import (
     B4,
     B5,
     C_ARD,
+    C_IARD,
+    C_ISO,
     C_NONE,
     C_PRINCIPAL,
     CI,
@@ -36,7 +38,7 @@ from moldfiber.physics.models import (
     DIFF_MRD,
     DIFF_NONE,
 )
-from moldfiber.physics.models import DKIND, KAPPA, XI
+from moldfiber.physics.models import ALPHA, BETA, CM, DKIND, KAPPA, U0, XI
 
 NWORK = 3  # (NWORK, 3, 3) work array per thread
 
@@ -72,6 +74,21 @@ def _branch(P, b, wgt, l0, l1, l2, d00, d11, d22, d12, d02, d01, gd,
         c00 = P[b, CI] * P[b, D1]
         c11 = P[b, CI] * P[b, D1 + 1]
         c22 = P[b, CI] * P[b, D1 + 2]
+    elif ck == C_IARD:  # C = CI (I - CM D^2/|D^2|), |X| = sqrt(X:X/2)
+        q00 = d00 * d00 + d01 * d01 + d02 * d02
+        q11 = d01 * d01 + d11 * d11 + d12 * d12
+        q22 = d02 * d02 + d12 * d12 + d22 * d22
+        q12 = d01 * d02 + d11 * d12 + d12 * d22
+        q02 = d00 * d02 + d01 * d12 + d02 * d22
+        q01 = d00 * d01 + d01 * d11 + d02 * d12
+        qn = np.sqrt(0.5 * (q00 * q00 + q11 * q11 + q22 * q22 + 2.0 * (q12 * q12 + q02 * q02 + q01 * q01)))
+        f = -P[b, CI] * P[b, CM] / qn
+        c00 = P[b, CI] + f * q00
+        c11 = P[b, CI] + f * q11
+        c22 = P[b, CI] + f * q22
+        c12 = f * q12
+        c02 = f * q02
+        c01 = f * q01
     elif ck == C_ARD:
         g1 = 1.0 / gd
         g2 = g1 * g1
@@ -87,10 +104,21 @@ def _branch(P, b, wgt, l0, l1, l2, d00, d11, d22, d12, d02, d01, gd,
         c00 = c11 = c22 = P[b, CI]
     trc = c00 + c11 + c22
     g = wgt * gd
+    u0 = P[b, U0]
+    if u0 != 0.0:  # Maier-Saupe potential 2 gd U0 (A.A - A4:A): diagonal in the frame of A
+        fu = 2.0 * g * u0
+        r00 += fu * (l0 * l0 - (m00 * l0 + m01 * l1 + m02 * l2))
+        r11 += fu * (l1 * l1 - (m01 * l0 + m11 * l1 + m12 * l2))
+        r22 += fu * (l2 * l2 - (m02 * l0 + m12 * l1 + m22 * l2))
     if dk == DIFF_MRD:  # seed eq. 32: 2 (C - tr(C) A)
         return (r00 + 2.0 * g * (c00 - trc * l0), r11 + 2.0 * g * (c11 - trc * l1),
                 r22 + 2.0 * g * (c22 - trc * l2), r12 + 2.0 * g * c12, r02 + 2.0 * g * c02,
                 r01 + 2.0 * g * c01)
+    if ck == C_ISO:  # C = CI I: 2 kappa CI (I - 3 A), the diffusion of the distribution itself
+        # (equal to the form below when A4:I = A; not for the symmetric quadratic closure)
+        f = 2.0 * g * kappa * c00
+        return (r00 + f * (1.0 - 3.0 * l0), r11 + f * (1.0 - 3.0 * l1), r22 + f * (1.0 - 3.0 * l2),
+                r12, r02, r01)
     # ARD-RSC, seed eq. 30: 2(C - (1-k) M4:C) - 2 k tr(C) A - 5(CA + AC) + 10 T_k(C)
     z0 = kappa * (m00 * c00 + m01 * c11 + m02 * c22) + (1.0 - kappa) * l0 * c00
     z1 = kappa * (m01 * c00 + m11 * c11 + m12 * c22) + (1.0 - kappa) * l1 * c11
@@ -176,6 +204,13 @@ def rate_point(a, L, P, closure, flowdep, out, wk, lam, R):
             s12 += r[3]
             s02 += r[4]
             s01 += r[5]
+    alpha = P[0, ALPHA]
+    if alpha != 0.0:  # retarding principal rate on the principal rates s_ii
+        beta = P[0, BETA]
+        t0, t1, t2 = s00, s11, s22
+        s00 = t0 - alpha * (t0 - beta * (t0 * t0 + 2.0 * t1 * t2))
+        s11 = t1 - alpha * (t1 - beta * (t1 * t1 + 2.0 * t0 * t2))
+        s22 = t2 - alpha * (t2 - beta * (t2 * t2 + 2.0 * t0 * t1))
     # out = R S R^T, S symmetric
     t00 = s00 * r00 + s01 * r01 + s02 * r02
     t01 = s00 * r10 + s01 * r11 + s02 * r12

@@ -9,7 +9,12 @@ Every model is ``dA/dt = Ah_kappa(A, L) + gamma_dot * diffusion(A, C, kappa)``:
   Phelps-Tucker ARD form ``b1 I + b2 A + b3 A^2 + b4 D/gamma_dot + b5 D^2/gamma_dot^2``;
 * a diffusion form: ARD-RSC (seed eq. 30, ``2(C - (1-kappa) M4:C) - 2 kappa tr(C) A
   - 5(C A + A C) + 10 T_kappa(C)``; with ``C = CI I`` it is ``2 kappa CI (I - 3A)``)
-  or MRD (seed eq. 32, ``2 (C - tr(C) A)``).
+  or MRD (seed eq. 32, ``2 (C - tr(C) A)``);
+* the iARD tensor ``C = CI (I - CM D^2/|D^2|)``, ``|X| = sqrt(X:X/2)`` (Tseng et al. 2016);
+* a Maier-Saupe potential term ``2 gamma_dot U0 (A.A - A4:A)`` (on top of the diffusion);
+* the retarding principal rate (RPR) term: with ``lam_i`` the diagonal of the rate
+  above in the principal frame of A, ``- R diag(alpha (lam_i - beta (lam_i^2 + 2 lam_j lam_k))) R^T``
+  (Tseng et al. 2016/2017; composes with any model like RSC).
 
 A model is a row of that table; :data:`MODELS` is the registry. This module
 only describes and validates parameters; the arithmetic is in ``_kernels``.
@@ -22,6 +27,11 @@ Wang, O'Gara, Tucker, J. Rheol. 52 (2008) 1179, doi:10.1122/1.2946437 (RSC).
 Phelps, Tucker, J. Non-Newton. Fluid Mech. 156 (2009) 165, doi:10.1016/j.jnnfm.2008.08.002 (ARD).
 Tseng, Chang, Hsu, J. Rheol. 61 (2017) 801, doi:10.1122/1.4985069 (pARD).
 Bakharev, Yu, Speight, Wang, ANTEC 2018 (MRD).
+Tseng, Chang, Hsu, J. Rheol. 57 (2013) 1597, doi:10.1122/1.4821038 (iARD).
+Tseng, Chang, Hsu, J. Rheol. 60 (2016) 215, doi:10.1122/1.4939098 (iARD-RPR).
+Tseng, Chang, Hsu, J. Rheol. 62 (2018) 313, doi:10.1122/1.4998520 (pARD-RPR).
+Favaloro, Tucker, Compos. Part A 126 (2019) 105605 and Latz, Strautins, Niedziela,
+J. Non-Newton. Fluid Mech. 165 (2010) 764, doi:10.1016/j.jnnfm.2010.04.001 (Maier-Saupe).
 """
 
 from dataclasses import dataclass, field
@@ -29,9 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # layout of a packed parameter row (one per model branch)
-XI, KAPPA, CI, D1, D2, D3, B1, B2, B3, B4, B5, CKIND, DKIND = range(13)
-NPAR = 13
-C_NONE, C_ISO, C_PRINCIPAL, C_ARD = range(4)
+XI, KAPPA, CI, D1, D2, D3, B1, B2, B3, B4, B5, CKIND, DKIND, CM, ALPHA, BETA, U0 = range(17)
+NPAR = 17
+C_NONE, C_ISO, C_PRINCIPAL, C_ARD, C_IARD = range(5)
 DIFF_NONE, DIFF_ARD, DIFF_MRD = range(3)
 
 
@@ -43,6 +53,7 @@ class ModelSpec:
     ckind: int
     dkind: int
     rsc: bool = False
+    rpr: bool = False
     required: tuple = ()
     optional: dict = field(default_factory=dict)
     doc: str = ""
@@ -75,6 +86,16 @@ MODELS = {
                   doc="Moldflow rotational diffusion, seed eq. 32: 2 gamma_dot (C - tr(C) A)"),
         ModelSpec(name="mrd_ard", ckind=C_PRINCIPAL, dkind=DIFF_ARD, required=("CI", *_D),
                   doc="the ARD form with C = CI R diag(D1, D2, D3) R^T (fiberoripy's 'MRD')"),
+        ModelSpec(name="iard", ckind=C_IARD, dkind=DIFF_ARD, required=("CI", "CM"),
+                  doc="improved ARD, C = CI (I - CM D^2/|D^2|) (Tseng et al. 2013, 2016)"),
+        ModelSpec(name="iard_rpr", ckind=C_IARD, dkind=DIFF_ARD, rpr=True,
+                  required=("CI", "CM", "alpha"), optional={"beta": 0.0},
+                  doc="iARD with the retarding principal rate (Tseng et al. 2016)"),
+        ModelSpec(name="pard_rpr", ckind=C_PRINCIPAL, dkind=DIFF_ARD, rpr=True,
+                  required=("CI", "omega", "alpha"), optional={"beta": 0.0},
+                  doc="pARD with the retarding principal rate (Tseng et al. 2018; Moldex3D's default)"),
+        ModelSpec(name="maier_saupe", ckind=C_ISO, dkind=DIFF_ARD, required=("CI", "U0"),
+                  doc="Folgar-Tucker with a Maier-Saupe potential 2 gamma_dot U0 (A.A - A4:A)"),
     )
 }
 
@@ -122,7 +143,7 @@ def check_names(given, allowed, where):
         )
 
 
-def pack_branch(*, ckind, dkind, rsc, values: dict, xi: float, where: str) -> np.ndarray:
+def pack_branch(*, ckind, dkind, rsc, values: dict, xi: float, where: str, rpr=False) -> np.ndarray:
     """Validate physical parameters and pack them into a kernel parameter row."""
     P = np.zeros(NPAR)
     P[XI] = xi
@@ -134,7 +155,18 @@ def pack_branch(*, ckind, dkind, rsc, values: dict, xi: float, where: str) -> np
         if not 0.0 < k <= 1.0:
             raise ValueError(f"{where}: strain reduction factor kappa must lie in (0, 1], got {k}")
         P[KAPPA] = k
-    if ckind in (C_ISO, C_PRINCIPAL):
+    if rpr:
+        a = _real(values["alpha"], "alpha", where)
+        b = _real(values.get("beta", 0.0), "beta", where)
+        if not 0.0 <= a < 1.0:
+            raise ValueError(f"{where}: RPR retardance rate alpha must lie in [0, 1), got {a}")
+        if not 0.0 <= b <= 1.0:
+            raise ValueError(f"{where}: RPR tuning factor beta must lie in [0, 1], got {b}")
+        P[ALPHA] = a
+        P[BETA] = b
+    if "U0" in values:
+        P[U0] = _real(values["U0"], "U0", where)
+    if ckind in (C_ISO, C_PRINCIPAL, C_IARD):
         c = _real(values["CI"], "CI", where)
         if c < 0.0:
             raise ValueError(f"{where}: interaction coefficient CI must be >= 0, got {c}")
@@ -155,6 +187,11 @@ def pack_branch(*, ckind, dkind, rsc, values: dict, xi: float, where: str) -> np
             # C = CI D1 I exactly: the isotropic term, no eigenvectors needed
             P[CI] *= P[D1]
             P[CKIND] = C_ISO
+    if ckind == C_IARD:
+        m = _real(values["CM"], "CM", where)
+        if not 0.0 <= m <= 1.0:
+            raise ValueError(f"{where}: anisotropy factor CM must lie in [0, 1], got {m}")
+        P[CM] = m
     if ckind == C_ARD:
         for k, name in enumerate(("b1", "b2", "b3", "b4", "b5")):
             P[B1 + k] = _real(values.get(name, 0.0), name, where)
@@ -171,4 +208,4 @@ def pack_model(name, params: dict) -> np.ndarray:
         raise ValueError(f"{where}: missing parameter(s) {', '.join(missing)}")
     values = {**spec.optional, **params}
     return pack_branch(ckind=spec.ckind, dkind=spec.dkind, rsc=spec.rsc, values=values,
-                       xi=shape_factor(params, where), where=where)
+                       xi=shape_factor(params, where), where=where, rpr=spec.rpr)

@@ -12,6 +12,7 @@ from moldfiber.physics.flowtype import manas_zloczower_numpy
 from moldfiber.physics.models import (
     B1,
     C_ARD,
+    C_IARD,
     C_ISO,
     C_NONE,
     C_PRINCIPAL,
@@ -22,7 +23,7 @@ from moldfiber.physics.models import (
     DIFF_NONE,
     DKIND,
 )
-from moldfiber.physics.models import KAPPA, XI
+from moldfiber.physics.models import ALPHA, BETA, CM, KAPPA, U0, XI
 
 
 def _eig_desc(A):
@@ -42,10 +43,17 @@ def _branch(P, A, A4, D, W, gd, closure):
     rate = -2.0 * P[XI] * c2(T4, D)
     if P[CKIND] == C_NONE or P[DKIND] == DIFF_NONE:
         return rate
+    if P[U0] != 0.0:  # Maier-Saupe potential
+        rate = rate + 2.0 * gd[..., None, None] * P[U0] * (A @ A - c2(A4, A))
     if P[CKIND] == C_ISO:
         C = P[CI] * np.broadcast_to(I, A.shape)
     elif P[CKIND] == C_PRINCIPAL:
         C = P[CI] * np.einsum("...ik,k,...jk->...ij", R, P[D1:D1 + 3], R)
+    elif P[CKIND] == C_IARD:
+        D2 = D @ D
+        nrm = np.sqrt(0.5 * np.einsum("...ij,...ij->...", D2, D2))
+        nrm = np.where(nrm > 0, nrm, 1.0)[..., None, None]
+        C = P[CI] * (I - P[CM] * D2 / nrm)
     else:
         assert P[CKIND] == C_ARD
         g = np.where(gd > 0, gd, 1.0)[..., None, None]
@@ -54,10 +62,23 @@ def _branch(P, A, A4, D, W, gd, closure):
     trC = np.trace(C, axis1=-2, axis2=-1)[..., None, None]
     if P[DKIND] == DIFF_MRD:
         diff = 2.0 * (C - trC * A)
+    elif P[CKIND] == C_ISO:  # Folgar-Tucker: the closure-free 2 kappa CI (I - 3A)
+        diff = 2.0 * kappa * P[CI] * (I - 3.0 * A)
     else:
         diff = (2.0 * (C - (1.0 - kappa) * c2(M4, C)) - 2.0 * kappa * trC * A
                 - 5.0 * (C @ A + A @ C) + 10.0 * c2(T4, C))
     return rate + gd[..., None, None] * diff
+
+
+def _rpr(P, A, rate):
+    """The retarding principal rate: subtract R IOK R^T, IOK from the principal rates."""
+    if P[ALPHA] == 0.0:
+        return rate
+    _, R = _eig_desc(A)
+    lam = np.einsum("...ki,...kl,...li->...i", R, rate, R)  # diagonal of R^T rate R
+    other = np.stack([lam[..., 1] * lam[..., 2], lam[..., 0] * lam[..., 2], lam[..., 0] * lam[..., 1]], -1)
+    iok = P[ALPHA] * (lam - P[BETA] * (lam**2 + 2.0 * other))
+    return rate - np.einsum("...ik,...k,...jk->...ij", R, iok, R)
 
 
 def rate_numpy(A, L, P, closure, flowdep):
@@ -70,7 +91,7 @@ def rate_numpy(A, L, P, closure, flowdep):
     A4 = fourth_order(A, closure)
     common = W @ A - A @ W + P[0, XI] * (D @ A + A @ D)
     if not flowdep:
-        return common + _branch(P[0], A, A4, D, W, gd, closure)
+        return _rpr(P[0], A, common + _branch(P[0], A, A4, D, W, gd, closure))
     mz = manas_zloczower_numpy(L, clip=True)[..., None, None]
     return (common + 2.0 * (1.0 - mz) * _branch(P[0], A, A4, D, W, gd, closure)
             + 2.0 * (mz - 0.5) * _branch(P[1], A, A4, D, W, gd, closure))
