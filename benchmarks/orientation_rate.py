@@ -5,7 +5,8 @@ Run: ``python benchmarks/orientation_rate.py [--points 100000 1000000] [--quick]
 
 Prints
 1. point-rate evaluations per second of ``rate`` for pARD-RSC + IBOF and the
-   flow-dependent model, on 1e5 and 1e6 points, one thread and all cores,
+   flow-dependent model and the peers' models (iARD, iARD-RPR, pARD-RPR, Maier-Saupe
+   with IBOF), on 1e5 and 1e6 points, one thread and all cores,
    and fiberoripy's single-point rate (IBOF closure + ARD-RSC ODE, the nearest
    model it has) measured in the same run, with the ratio;
 2. integration wall time against error (max |A - A_ref| against a
@@ -33,6 +34,13 @@ from _output import add_out, tee
 
 PARD_RSC = {"model": "pard_rsc", "CI": 0.012, "omega": 0.65, "kappa": 0.28}
 FLOW_DEP = {"model": "flow_dependent", **orientation_sets("pbt_gf30")}
+#: the peers' models (fiberoripy, Moldex3D), with IBOF: their throughput against pARD-RSC's
+PEERS = {
+    "iard": {"model": "iard", "CI": 0.01, "CM": 0.6},
+    "iard_rpr": {"model": "iard_rpr", "CI": 0.01, "CM": 0.6, "alpha": 0.6, "beta": 0.3},
+    "pard_rpr": {"model": "pard_rpr", "CI": 0.012, "omega": 0.65, "alpha": 0.6},
+    "maier_saupe": {"model": "maier_saupe", "CI": 0.01, "U0": 0.05},
+}
 
 
 def random_field(n, rng, scale=1.0):
@@ -63,7 +71,8 @@ def bench_rates(points, repeats):
     print(f"\n== point-rate evaluations per second ({nmax} cores available) ==")
     print(f"{'model':<16}{'points':>10}{'threads':>9}{'rates/s':>12}{'per core':>12}")
     results = {}
-    for name, spec in (("pard_rsc+ibof", PARD_RSC), ("flow_dependent", FLOW_DEP)):
+    for name, spec in (("pard_rsc+ibof", PARD_RSC), ("flow_dependent", FLOW_DEP),
+                       *((f"{k}+ibof", v) for k, v in PEERS.items())):
         params = {k: v for k, v in spec.items() if k != "model"}
         kin = resolve(spec["model"], "ibof", **params)
         for n in points:

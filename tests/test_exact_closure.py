@@ -1,0 +1,161 @@
+"""The exact closure and the ODF reference solver.
+
+Tiers: independent reference (the moments of the angular central Gaussian by
+1-D quadrature of its Gaussian representation, which shares nothing with the
+Carlson integrals and the Newton inversion of the kernel; the closed-form
+Jeffery solution through the flow map F: from isotropy the distribution is the
+ACG of ``B = F F^T``, F the flow map of ``W + xi D``) and the ODF solver's
+invariants and convergence.
+
+For ``x ~ N(0, B)``, ``p = x/|x|``, B = diag(b): ``<p_i^2> = (b_i/2) int_0^inf
+(1 + t b_i)^-1 P(t) dt``, ``<p_i^2 p_j^2> = (b_i b_j/4) int t (1 + t b_i)^-1
+(1 + t b_j)^-1 P dt`` (i != j), ``<p_i^4> = (3 b_i^2/4) int t (1 + t b_i)^-2 P dt``
+with ``P = prod_m (1 + t b_m)^-1/2``.
+"""
+
+import numpy as np
+import pytest
+from conftest import random_rotation, simple_shear
+from scipy.integrate import quad
+from scipy.linalg import expm
+
+from moldfiber.physics import odf
+from moldfiber.physics.closures import fourth_order
+from moldfiber.solvers.ode import integrate
+
+
+def _q(f):
+    return quad(f, 0.0, np.inf, epsabs=1e-15, epsrel=1e-13, limit=400)[0]
+
+
+def acg_moments_quad(B):
+    """(A, A4) of the ACG with matrix B by 1-D quadrature (rotated to the frame of B)."""
+    b, R = np.linalg.eigh(B)
+    b = b / b.max()
+    P = lambda t: 1.0 / np.sqrt(np.prod(1.0 + t * b))  # noqa: E731
+    a = np.array([_q(lambda t, i=i: 0.5 * b[i] / (1.0 + t * b[i]) * P(t)) for i in range(3)])
+    A4 = np.zeros((3, 3, 3, 3))
+    for i in range(3):
+        A4[i, i, i, i] = _q(lambda t: 0.75 * b[i] ** 2 * t / (1.0 + t * b[i]) ** 2 * P(t))
+        for j in range(3):
+            if j != i:
+                v = _q(lambda t, j=j: 0.25 * b[i] * b[j] * t / ((1.0 + t * b[i]) * (1.0 + t * b[j])) * P(t))
+                A4[i, i, j, j] = A4[i, j, i, j] = A4[i, j, j, i] = v
+    A = R @ np.diag(a) @ R.T
+    return A, np.einsum("im,jn,ko,lp,mnop->ijkl", R, R, R, R, A4)
+
+
+def test_exact_closure_is_the_acg_fourth_moment(rng):
+    """A4 of the exact closure at A = <pp>_ACG(B) equals <pppp>_ACG(B), B over 4 decades."""
+    worst = ibof = 0.0
+    for Q in random_rotation(rng, 12):
+        b = 10.0 ** rng.uniform(-2.0, 2.0, 3)
+        A, A4 = acg_moments_quad(Q @ np.diag(b) @ Q.T)
+        worst = max(worst, np.max(np.abs(fourth_order(A, "exact") - A4)))
+        ibof = max(ibof, np.max(np.abs(A4 - fourth_order(A, "ibof"))))
+    assert ibof > 1e-4  # not vacuous: a fitted closure differs
+    assert worst < 1e-11, f"exact closure vs ACG moments by quadrature: max |dA4| = {worst:.3e}"
+
+
+@pytest.mark.parametrize("xi", [1.0, 0.9])
+@pytest.mark.parametrize("flow", ["shear", "mix"])
+def test_exact_closure_solves_jeffery_from_isotropy(xi, flow):
+    """Jeffery + exact closure from I/3 equals the ACG of F F^T (F = expm((W + xi D) t)) to 1e-8."""
+    L = simple_shear(1.0) if flow == "shear" else np.array([[0.2, 1.0, 0.0], [0.0, -0.3, 0.1], [0.0, 0.0, 0.1]])
+    D, W = 0.5 * (L + L.T), 0.5 * (L - L.T)
+    worst = 0.0
+    for t in (1.0, 5.0, 20.0):
+        F = expm((W + xi * D) * t)
+        ref, _ = acg_moments_quad(F @ F.T)
+        A = integrate(np.eye(3) / 3.0, L, t, model="jeffery", closure="exact", xi=xi, rtol=1e-12, atol=1e-14)
+        worst = max(worst, np.max(np.abs(A - ref)))
+        if t == 20.0:  # not vacuous: IBOF's Jeffery solution is off by far more
+            Ai = integrate(np.eye(3) / 3.0, L, t, model="jeffery", closure="ibof", xi=xi, rtol=1e-12, atol=1e-14)
+            assert np.max(np.abs(Ai - ref)) > 1e-3
+    assert worst < 1e-8, f"{flow}, xi = {xi}: max |A_exact closure - A_Jeffery(F)| = {worst:.3e}"
+
+
+# ------------------------------------------------------------------ ODF solver
+def test_odf_conserves_probability():
+    g = odf.SphereGrid(16)
+    L = np.array([[0.2, 1.0, 0.0], [0.0, -0.3, 0.1], [0.0, 0.0, 0.1]])
+    M = g.operator(L, xi=0.95, Dr=0.02)
+    col = np.asarray((g.area[None, :] @ M)).ravel()  # d/dt sum psi |cell| for each unit psi_j
+    assert np.max(np.abs(col)) < 1e-12 * np.max(np.abs(M.data)), "the operator does not conserve probability"
+    from scipy.sparse.linalg import expm_multiply
+    psi = expm_multiply(M * 10.0, g.isotropic())
+    drift = abs(g.probability(psi) - 1.0)
+    assert drift < 1e-12, f"probability drift {drift:.3e} over strain 10"
+    assert np.ptp(psi) > 0.05  # the distribution did evolve
+
+
+def test_odf_jeffery_converges_at_second_order():
+    """Grid bands 12 -> 24 and 16 -> 32: the error of A against the closed-form Jeffery solution
+    falls ~4x per halving of the spacing."""
+    L = simple_shear(1.0)
+    F = expm(L * 4.0)
+    ref, _ = acg_moments_quad(F @ F.T)
+    err = {n: np.max(np.abs(odf.solve(L, [4.0], n_theta=n)[0] - ref)) for n in (12, 16, 24, 32)}
+    orders = np.log2([err[12] / err[24], err[16] / err[32]])
+    assert np.all(orders > 1.8) and np.all(orders < 2.3), \
+        f"expected order 2 (central fluxes, exact geometry), observed {orders} (errors {err})"
+
+
+@pytest.mark.slow
+def test_odf_folgar_tucker_converges_and_exact_closure_error_is_resolved():
+    """With diffusion (CI = 0.01, shear, strain 10) the ODF A converges (bands 12, 24, 48), and
+    the exact closure's deviation from it is the closure's own (it is exact for Jeffery only),
+    well above the solver's discretisation error.
+
+    The observed order with diffusion is between 1 and 2 (the azimuthal diffusive flux of
+    the pole caps is first order; without diffusion the solver is second order, above), so
+    the discretisation error at 48 bands is bounded by the 24 -> 48 change (order >= 1).
+    """
+    L = simple_shear(1.0)
+    a = np.array([odf.solve(L, [10.0], CI=0.01, n_theta=n)[0] for n in (12, 24, 48)])
+    d1, d2 = np.max(np.abs(a[1] - a[0])), np.max(np.abs(a[2] - a[1]))
+    assert d2 < 0.6 * d1, f"no convergence: changes {d1:.3e} then {d2:.3e}"
+    ex = integrate(np.eye(3) / 3.0, L, 10.0, model="folgar_tucker", closure="exact", CI=0.01, rtol=1e-10, atol=1e-12)
+    closure_err = np.max(np.abs(ex - a[2]))
+    assert closure_err > 3.0 * d2, f"closure error {closure_err:.3e} not resolved (grid change {d2:.3e})"
+    # measured 0.045 (IBOF 0.045, ORW3 0.045: the closures share the overshoot at strain 10)
+    assert closure_err < 0.06, f"exact closure vs ODF with diffusion: {closure_err:.3e}"
+    # and it is much smaller than a fitted closure's
+    ib = integrate(np.eye(3) / 3.0, L, 10.0, model="folgar_tucker", closure="hybrid", CI=0.01, rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(ib - a[2])) > 2.0 * closure_err
+
+
+def test_odf_rsc_kappa_slows_the_eigenvalues():
+    """RSC ODF: the eigenvalues of A move at kappa times the Folgar-Tucker rate at the start."""
+    L = simple_shear(1.0)
+    h = 0.02
+    ft = odf.solve(L, [h], CI=0.01, n_theta=12)[0]
+    rsc = odf.solve(L, [h], CI=0.01, kappa=0.3, n_theta=12, n_steps=4)[0]
+    e0 = np.linalg.eigvalsh(np.eye(3) / 3.0)
+    r = (np.linalg.eigvalsh(rsc) - e0) / (np.linalg.eigvalsh(ft) - e0)
+    assert np.allclose(r[[0, 2]], 0.3, rtol=0.05), r
+
+
+@pytest.mark.slow
+def test_odf_matches_brownian_dynamics():
+    """The ODF solver against an independent stochastic solution of the same equation:
+    40000 fibers, Euler-Maruyama on the sphere (dt = 1e-3 strain), shear, CI = 0.01, strain 10.
+    Sampling error about 2e-3 (1 sigma); the closures are 0.045 off here."""
+    rng = np.random.default_rng(7)
+    n = 40000
+    p = rng.normal(size=(n, 3))
+    p /= np.linalg.norm(p, axis=1)[:, None]
+    L = simple_shear(1.0)
+    D, W = 0.5 * (L + L.T), 0.5 * (L - L.T)
+    dt, Dr = 1e-3, 0.01
+    for _ in range(10000):
+        Dp = p @ D.T
+        v = p @ W.T + (Dp - np.sum(p * Dp, axis=1)[:, None] * p)
+        w = rng.normal(size=(n, 3))
+        w -= np.sum(w * p, axis=1)[:, None] * p
+        p = p + v * dt + np.sqrt(2.0 * Dr * dt) * w
+        p /= np.linalg.norm(p, axis=1)[:, None]
+    bd = p.T @ p / n
+    A = odf.solve(L, [10.0], CI=0.01, n_theta=48)[0]
+    err = np.max(np.abs(A - bd))
+    assert err < 8e-3, f"ODF vs Brownian dynamics: {err:.3e}"
