@@ -6,7 +6,7 @@ Run: ``python benchmarks/closure_error.py [--bands 48] [--quick] [--figure]``
 Prints
 1. for Folgar-Tucker from an isotropic start in four homogeneous flows (simple
    shear, planar and uniaxial elongation, a shear/stretch mix) and CI = 0.001,
-   0.01, 0.03: max over the components and over strain 0-20 of
+   0.01, 0.03: max over the components and over strain 0-10 of
    ``|A_closure(t) - A_ODF(t)|``, A_ODF from the finite-volume ODF solver
    (:mod:`moldfiber.physics.odf`, ``--bands`` latitude bands), with the solver's
    own error estimate (the change from half the bands) beside it;
@@ -41,19 +41,26 @@ FLOWS = {
 
 
 def closure_history(closure, L, CI, times):
+    """A(times) with a closure; NaN where the integration fails (a closure that loses realizability)."""
     out = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for t in times[1:]:
-            out.append(integrate(np.eye(3) / 3.0, L, t, model="folgar_tucker", closure=closure, CI=CI,
-                                 rtol=1e-9, atol=1e-11))
+            try:
+                out.append(integrate(np.eye(3) / 3.0, L, t, model="folgar_tucker", closure=closure, CI=CI,
+                                     rtol=1e-9, atol=1e-11, max_steps=200_000))
+            except RuntimeError:
+                out.append(np.full((3, 3), np.nan))
     return np.array([np.eye(3) / 3.0, *out])
 
 
 def table(bands, cis, flows, strain):
     closures = [c for c in CLOSURES if c not in NOT_TRACE_PRESERVING]
     print(f"\n== max |A_closure - A_ODF| over strain 0-{strain:g}, Folgar-Tucker, xi = 1, ODF {bands} bands ==")
-    print("(symmetric_quadratic is left out: it does not keep tr A = 1)")
+    print("(symmetric_quadratic is left out: it does not keep tr A = 1. 'ODF err' is the change of the")
+    print(" ODF solution from half the bands, a bound on its own error; rows marked * are not resolved")
+    print(" (ODF err above 1e-2): there the columns measure the grid as much as the closure. 'fail':")
+    print(" the integration with that closure did not finish)")
     head = f"{'flow':<9}{'CI':>7}{'ODF err':>9}" + "".join(f"{c[:9]:>10}" for c in closures)
     print(head)
     grids = {b: odf.SphereGrid(b) for b in (bands // 2, bands)}
@@ -65,10 +72,11 @@ def table(bands, cis, flows, strain):
             ref = odf.solve(L, times, CI=CI, grid=grids[bands])
             coarse = odf.solve(L, times, CI=CI, grid=grids[bands // 2])
             est = np.max(np.abs(ref - coarse))
-            row = f"{fname:<9}{CI:>7g}{est:>9.1e}"
+            row = f"{fname:<8}{'*' if est > 1e-2 else ' '}{CI:>7g}{est:>9.1e}"
             for c in closures:
-                row += f"{np.max(np.abs(closure_history(c, L, CI, times) - ref)):>10.1e}"
-            print(row)
+                err = np.max(np.abs(closure_history(c, L, CI, times) - ref))
+                row += f"{err:>10.1e}" if np.isfinite(err) else f"{'fail':>10}"
+            print(row, flush=True)
 
 
 def cost(repeats=5, n=100_000):
@@ -100,7 +108,7 @@ def cost(repeats=5, n=100_000):
     numba.set_num_threads(old)
 
 
-def figure(path, bands, strain=20.0, CI=0.01):
+def figure(path, bands, strain=10.0, CI=0.01):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -133,7 +141,7 @@ def main():
     cis = (0.01,) if args.quick else (0.001, 0.01, 0.03)
     flows = ("shear", "planar") if args.quick else tuple(FLOWS)
     with tee(args.out, "closure_error.txt"):
-        table(bands, cis, flows, 20.0)
+        table(bands, cis, flows, 10.0)
         cost()
     if args.figure:
         figure(args.out / "closure_shear.png", bands)

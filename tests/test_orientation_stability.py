@@ -35,6 +35,20 @@ MODELS = {
     "folgar_tucker": {"CI": 0.0019},
     "flow_dependent": orientation_sets("pbt_gf30"),
 }
+#: the peers' models (fiberoripy, Moldex3D). RPR's beta term is quadratic in the rate and,
+#: as in fiberoripy, not scaled by gamma_dot: at |L| = 1e4 1/s a beta of 0.3 makes it 1e3
+#: times the linear term and the model itself diverges, so the stress case has beta = 0
+PEER_MODELS = {
+    "iard": {"CI": 0.01, "CM": 0.6},
+    "iard_rpr": {"CI": 0.01, "CM": 0.6, "alpha": 0.6},
+    "pard_rpr": {"CI": 0.012, "omega": 0.65, "alpha": 0.6},
+    "maier_saupe": {"CI": 0.01, "U0": 0.05},
+}
+PEER_SETTINGS = settings(max_examples=10, deadline=None, derandomize=True, print_blob=True,
+                         suppress_health_check=[HealthCheck.too_slow])
+#: the closures added beside IBOF (the symmetric quadratic closure does not keep tr A = 1:
+#: its drift is removed by the integrator's trace renormalisation, so it is not a stress case)
+NEW_CLOSURES = ("symmetric_implicit", "implicit_hybrid", "exact")
 EIG_TOL = 1e-8
 N_POINTS = 8
 
@@ -91,6 +105,28 @@ def test_dopri5_stays_realizable(model, seed, log_rate, log_strain):
         A, info = integrate(A0, L, t_end, model=model, closure="ibof", return_info=True, **MODELS[model])
     assert_realizable(A, f"{model}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
     assert isinstance(info["projections"], int) and info["projections"] >= 0
+
+
+@pytest.mark.parametrize("model", list(PEER_MODELS))
+@PEER_SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), log_rate=st.floats(-2.0, 4.0), log_strain=st.floats(0.0, 4.0))
+def test_dopri5_stays_realizable_peer_models(model, seed, log_rate, log_strain):
+    A0, L, t_end = random_case(seed, log_rate, log_strain)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        A, info = integrate(A0, L, t_end, model=model, closure="ibof", return_info=True, **PEER_MODELS[model])
+    assert_realizable(A, f"{model}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
+
+
+@pytest.mark.parametrize("closure", NEW_CLOSURES)
+@PEER_SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), log_rate=st.floats(-2.0, 4.0), log_strain=st.floats(0.0, 4.0))
+def test_dopri5_stays_realizable_new_closures(closure, seed, log_rate, log_strain):
+    A0, L, t_end = random_case(seed, log_rate, log_strain)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        A, info = integrate(A0, L, t_end, model="pard_rsc", closure=closure, return_info=True, **MODELS["pard_rsc"])
+    assert_realizable(A, f"pard_rsc/{closure}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
 
 
 @pytest.mark.parametrize("model", ["pard_rsc", "flow_dependent"])
