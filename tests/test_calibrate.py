@@ -263,3 +263,17 @@ def test_well_determined_fit_has_no_warnings(rng):
         warnings.simplefilter("error", UserWarning)
         r = fit_model([c], "folgar_tucker", {"CI": (1e-4, 0.1)}, settings=FitSettings(popsize=6, n_profile=3))
     assert r.warnings == [] and r.params["CI"] == pytest.approx(0.01, rel=1e-3)
+
+
+@pytest.mark.parametrize("model", ["iard_rpr", "pard_rpr"])
+def test_rpr_alpha_and_ci_are_refitted(model):
+    """Noise-free shear data of an RPR model: the retardance alpha and CI are recovered together."""
+    spec = MODELS[model]
+    true = {p: TYPICAL[p] for p in spec.required}
+    true["alpha"] = 0.7
+    fixed = {k: v for k, v in true.items() if k not in ("alpha", "CI")}
+    c = synthetic(model, true, t_end=20.0, n=41)
+    r = fit_model([c], model, {"CI": (1e-3, 0.05), "alpha": (0.3, 0.95)}, fixed=fixed,
+                  settings=FitSettings(popsize=8, uncertainty=None))
+    for p in ("CI", "alpha"):
+        assert abs(r.params[p] - true[p]) < 1e-3 * true[p], f"{model}: {p} = {r.params[p]}, true {true[p]}"
