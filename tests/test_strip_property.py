@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 STRIP_MESH = (ROOT / "meshes" / "strip.py").as_posix()
 
 #: Typical parameters of the registry models (dimensionless; ARD b's of Phelps and Tucker's PP set).
-TYPICAL = {"CI": 0.01, "kappa": 0.3, "omega": 0.7, "D1": 1.0, "D2": 0.8, "D3": 0.15, "b1": 1.924e-4}
+TYPICAL = {"CI": 0.01, "kappa": 0.3, "omega": 0.7, "D1": 1.0, "D2": 0.8, "D3": 0.15, "b1": 1.924e-4,
+           "CM": 0.6, "alpha": 0.6, "U0": 0.05}
 MODEL_NAMES = ["flow_dependent", *sorted(MODELS)]
 
 
@@ -49,7 +50,7 @@ SETTINGS = st.fixed_dictionaries({
     "growth": st.floats(0.05, 1.0),
     "gap": st.floats(1e-3, 4e-3),
     "model": st.sampled_from(MODEL_NAMES),
-    "closure": st.sampled_from(["ibof", "hybrid"]),
+    "closure": st.sampled_from(["ibof", "hybrid", "exact"]),
 })
 
 

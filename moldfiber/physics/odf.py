@@ -19,7 +19,10 @@ explicit stability limit (the small cells at the poles would impose one).
 
 Moments use the exact cell integrals of ``p p`` and ``p p p p`` (Gauss
 quadrature in each cell): ``A = sum psi_i int_cell p p``. The error in A is
-second order in the grid spacing ``pi / n_theta`` (checked in the tests).
+second order in the grid spacing ``pi / n_theta`` without diffusion; with
+diffusion the observed order is between 1 and 2 (the azimuthal diffusive flux
+of the two pole caps is first order). Both are checked in the tests, and the
+solution agrees with a Brownian-dynamics simulation of the same equation.
 
 The RSC model (Wang, O'Gara, Tucker 2008) has no linear ODF equation: its
 eigenvalue rates are ``kappa`` times those of Folgar-Tucker and its
