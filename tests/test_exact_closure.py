@@ -82,8 +82,7 @@ def test_odf_conserves_probability():
     M = g.operator(L, xi=0.95, Dr=0.02)
     col = np.asarray((g.area[None, :] @ M)).ravel()  # d/dt sum psi |cell| for each unit psi_j
     assert np.max(np.abs(col)) < 1e-12 * np.max(np.abs(M.data)), "the operator does not conserve probability"
-    from scipy.sparse.linalg import expm_multiply
-    psi = expm_multiply(M * 10.0, g.isotropic())
+    psi = odf.expm_multiply(M * 10.0, g.isotropic())
     drift = abs(g.probability(psi) - 1.0)
     assert drift < 1e-12, f"probability drift {drift:.3e} over strain 10"
     assert np.ptp(psi) > 0.05  # the distribution did evolve

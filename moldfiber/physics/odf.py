@@ -39,10 +39,21 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
-from scipy.sparse.linalg import expm_multiply
+from scipy.sparse.linalg import expm_multiply as _expm_multiply
 
 _GL = np.polynomial.legendre.leggauss(6)
 
+
+
+def expm_multiply(*args, **kwargs):
+    """:func:`scipy.sparse.linalg.expm_multiply` with numpy's global generator seeded (its norm
+    estimate draws from it) and the caller's state restored: the same result on every run."""
+    state = np.random.get_state()
+    np.random.seed(0)
+    try:
+        return _expm_multiply(*args, **kwargs)
+    finally:
+        np.random.set_state(state)
 
 def _unit(theta, phi):
     st = np.sin(theta)
