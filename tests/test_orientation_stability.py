@@ -99,11 +99,15 @@ def random_case(seed, log_rate, log_strain):
 @SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), log_rate=st.floats(-2.0, 4.0), log_strain=st.floats(0.0, 4.0))
 def test_dopri5_stays_realizable(model, seed, log_rate, log_strain):
+    _dopri5_realizable(model, MODELS[model], seed, log_rate, log_strain)
+
+
+def _dopri5_realizable(model, params, seed, log_rate, log_strain, closure="ibof"):
     A0, L, t_end = random_case(seed, log_rate, log_strain)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # projections are counted in info
-        A, info = integrate(A0, L, t_end, model=model, closure="ibof", return_info=True, **MODELS[model])
-    assert_realizable(A, f"{model}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
+        A, info = integrate(A0, L, t_end, model=model, closure=closure, return_info=True, **params)
+    assert_realizable(A, f"{model}/{closure}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
     assert isinstance(info["projections"], int) and info["projections"] >= 0
 
 
@@ -111,22 +115,14 @@ def test_dopri5_stays_realizable(model, seed, log_rate, log_strain):
 @PEER_SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), log_rate=st.floats(-2.0, 4.0), log_strain=st.floats(0.0, 4.0))
 def test_dopri5_stays_realizable_peer_models(model, seed, log_rate, log_strain):
-    A0, L, t_end = random_case(seed, log_rate, log_strain)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        A, info = integrate(A0, L, t_end, model=model, closure="ibof", return_info=True, **PEER_MODELS[model])
-    assert_realizable(A, f"{model}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
+    _dopri5_realizable(model, PEER_MODELS[model], seed, log_rate, log_strain)
 
 
 @pytest.mark.parametrize("closure", NEW_CLOSURES)
 @PEER_SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), log_rate=st.floats(-2.0, 4.0), log_strain=st.floats(0.0, 4.0))
 def test_dopri5_stays_realizable_new_closures(closure, seed, log_rate, log_strain):
-    A0, L, t_end = random_case(seed, log_rate, log_strain)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        A, info = integrate(A0, L, t_end, model="pard_rsc", closure=closure, return_info=True, **MODELS["pard_rsc"])
-    assert_realizable(A, f"pard_rsc/{closure}, |L| = 1e{log_rate:.2f}, strain 1e{log_strain:.2f}")
+    _dopri5_realizable("pard_rsc", MODELS["pard_rsc"], seed, log_rate, log_strain, closure=closure)
 
 
 @pytest.mark.parametrize("model", ["pard_rsc", "flow_dependent"])
