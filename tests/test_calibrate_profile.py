@@ -55,6 +55,8 @@ def test_cli_errors_name_the_argument(tmp_path, capsys):
     assert main(["calibrate", str(case), "--profile", "mid=/nonexistent.csv", "--out", str(tmp_path / "o")]) != 0
     err = capsys.readouterr().err
     assert "/nonexistent.csv" in err and "Traceback" not in err
-    assert main(["calibrate", str(case), "--profile", "mid=x.csv", "--fit", "CI=a:b", "--out",
+    measured = tmp_path / "m.csv"
+    measured.write_text("z_over_h,a11,a22,a33\n-0.5,0.8,0.1,0.1\n0.5,0.8,0.1,0.1\n")
+    assert main(["calibrate", str(case), "--profile", f"mid={measured}", "--fit", "CI=a:b", "--out",
                  str(tmp_path / "o2")]) != 0
     assert "--fit CI=a:b" in capsys.readouterr().err

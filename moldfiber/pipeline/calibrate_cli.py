@@ -24,8 +24,9 @@ def add_calibrate_parser(sub):
     p.add_argument("file", help="calibration TOML file (with --profile: the case file)")
     p.add_argument("--out", required=True, help="output folder (not the folder of the file)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
-    p.add_argument("--workers", type=int, default=0,
-                   help="local Dask worker processes (default 0: everything in this process)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local Dask worker processes (0: everything in this process; default 0, with "
+                        "--profile one per core)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
     g = p.add_argument_group("fit to measured through-thickness profiles (FILE is a case)")
     g.add_argument("--profile", action="append", metavar="PROBE=CSV",
@@ -44,16 +45,16 @@ def add_calibrate_parser(sub):
 
 def run_command(args) -> int:
     """Run ``args.file`` into ``args.out``; print the fitted parameters and the files."""
-    if args.workers < 0:
+    if args.workers is not None and args.workers < 0:
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
+    if getattr(args, "profile", None):
+        return _run_profile(args)
     runner = None
     if args.scheduler:
         runner = Runner(address=args.scheduler)
     elif args.workers:
         runner = Runner("local", n_workers=args.workers)
     try:
-        if getattr(args, "profile", None):
-            return _run_profile(args, runner)
         summary = run_config(args.file, args.out, runner=runner, overwrite=args.overwrite)
     finally:
         if runner is not None:
@@ -64,7 +65,7 @@ def run_command(args) -> int:
     return 0
 
 
-def _pairs(items, what, sep):
+def _pairs(items, what):
     out = {}
     for item in items or []:
         if "=" not in item:
@@ -74,14 +75,20 @@ def _pairs(items, what, sep):
     return out
 
 
-def _run_profile(args, runner) -> int:
+def _run_profile(args) -> int:
+    """``calibrate CASE --profile ...``: the arguments checked before a cluster starts; the runs on
+    a local Dask cluster of one worker per core by default (``--workers 0``: in this process)."""
+    import os
     from pathlib import Path
 
     from moldfiber.pipeline.calibrate_profile import DEFAULT_BOUNDS, fit_profiles
 
-    refs = _pairs(args.profile, "--profile", "=")
+    refs = _pairs(args.profile, "--profile")
+    for probe, path in refs.items():
+        if not Path(path).is_file():
+            raise ValueError(f"--profile {probe}={path}: measured profile {path} does not exist")
     bounds = {}
-    for name, v in _pairs(args.fit, "--fit", "=").items():
+    for name, v in _pairs(args.fit, "--fit").items():
         try:
             lo, hi = (float(x) for x in v.split(":"))
         except ValueError:
@@ -91,8 +98,15 @@ def _run_profile(args, runner) -> int:
     if (out / "calibration_profile.json").exists() and not args.overwrite:
         raise ValueError(f"output folder {out} holds an earlier profile calibration; choose another folder or "
                          "pass --overwrite (its cached runs are reused)")
-    rep = fit_profiles(args.file, refs, out, bounds=bounds or DEFAULT_BOUNDS, runner=runner, seed=args.seed,
-                       popsize=args.popsize, maxiter=args.maxiter, mesh_size=args.mesh_size, layers=args.layers)
+    workers = (os.cpu_count() or 1) if args.workers is None else args.workers
+    runner = (Runner(address=args.scheduler) if args.scheduler else
+              Runner("local", n_workers=workers) if workers else None)
+    try:
+        rep = fit_profiles(args.file, refs, out, bounds=bounds or DEFAULT_BOUNDS, runner=runner, seed=args.seed,
+                           popsize=args.popsize, maxiter=args.maxiter, mesh_size=args.mesh_size, layers=args.layers)
+    finally:
+        if runner is not None:
+            runner.close()
     print(json.dumps({"fitted": rep["fitted"], "rmsd": round(rep["rmsd"], 4), "runs": rep["runs"],
                       "cached_runs": rep["cached_runs"], "wall_time_s": round(rep["wall_time_s"], 1),
                       "intervals": {k: [v["lower"], v["upper"]] for k, v in rep["intervals"].items()}}, indent=1))
