@@ -266,10 +266,18 @@ def test_jeffery_hybrid_whole_fill_in_one_step():
     _assert_counters(run, "jeffery + hybrid, 1 step")
 
 
+#: the peers' models and closures: each with one partner at huge steps (IBOF, pARD-RSC); every pair
+#: of them is run at one step per ring above
+_PEER_MODELS = {"iard", "iard_rpr", "pard_rpr", "maier_saupe"}
+_PEER_CLOSURES = {"symmetric_quadratic", "symmetric_implicit", "implicit_hybrid", "exact"}
+_HUGE_STEP_PAIRS = [(m, c) for m in MODEL_NAMES for c in CLOSURES
+                    if (m not in _PEER_MODELS and c not in _PEER_CLOSURES)
+                    or (m in _PEER_MODELS and c == "ibof") or (c in _PEER_CLOSURES and m == "pard_rsc")]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("n_steps", [1, 2, 3])
-@pytest.mark.parametrize("closure", list(CLOSURES))
-@pytest.mark.parametrize("model", MODEL_NAMES)
+@pytest.mark.parametrize("model, closure", _HUGE_STEP_PAIRS)
 def test_every_model_and_closure_in_a_few_huge_steps(model, closure, n_steps):
     """Every registry model and closure with the whole fill in 1-3 steps: realizable, consistent
     counters, no failed local solve (the quadratic and hybrid closures lean on the realizable
