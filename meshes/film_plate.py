@@ -27,29 +27,13 @@ def build(*, size=2.0e-3, land_length=1.5e-3, land_thickness=0.5e-3, thickness=1
     if not (land_length > 0 and land_thickness > 0 and thickness > 0 and size > 0):
         raise ValueError(f"film_plate: size, land_length, land_thickness and thickness must be positive, got "
                          f"{size=}, {land_length=}, {land_thickness=}, {thickness=}")
-    occ = gmsh.model.occ
-    plate = occ.addRectangle(0.0, 0.0, 0.0, Lx, Ly)
-    film = occ.addRectangle(-land_length, 0.0, 0.0, land_length, Ly)
-    out, _ = occ.fragment([(2, plate)], [(2, film)])
-    pts = {name: occ.addPoint(x, y, 0.0) for name, (x, y) in PROBES.items()}
-    occ.synchronize()
-    surfs = [t for d, t in out if d == 2]
-    com = {s: occ.getCenterOfMass(2, s) for s in surfs}
-    s_plate = next(s for s in surfs if com[s][0] > 0)
-    s_film = next(s for s in surfs if com[s][0] < 0)
-    gmsh.model.mesh.embed(0, list(pts.values()), 2, s_plate)
-    gate = [c for _, c in gmsh.model.getBoundary([(2, s_film)], oriented=False)
-            if abs(occ.getCenterOfMass(1, c)[0] + land_length) < 1e-9]
-    gmsh.option.setNumber("Mesh.MeshSizeMin", min(size, land_length))
-    gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-    gmsh.model.addPhysicalGroup(2, [s_plate], name="plate")
-    gmsh.model.addPhysicalGroup(2, [s_film], name="film")
-    gmsh.model.addPhysicalGroup(1, gate, name="gate")
+    from moldfiber.io.mesh import plate_with_inlet_strip
+
+    gate = plate_with_inlet_strip(Lx=Lx, Ly=Ly, strip_length=land_length, strip_y0=0.0, strip_width=Ly,
+                                  probes=PROBES, size=size, size_min=min(size, land_length), names=("plate", "film"))
     # the same edge as the runner that feeds the land along its length (used when the case's [feed]
     # names it; the melt then enters at the feed's free end, not over the edge)
     gmsh.model.addPhysicalGroup(1, gate, name="runner")
-    for name, tag in pts.items():
-        gmsh.model.addPhysicalGroup(0, [tag], name=name)
     return {"plate": float(thickness), "film": float(land_thickness)}
 
 

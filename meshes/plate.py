@@ -9,34 +9,16 @@ path (near the gate, middle, end) are physical points ``pos1``, ``pos2``,
 the plate but does not give its size.
 """
 
-import gmsh
-
 THICKNESS = {"plate": 2.0e-3, "tab": 2.0e-3}  # m
 PROBES = {"pos1": (0.010, 0.040), "pos2": (0.040, 0.040), "pos3": (0.070, 0.040)}  # m
 
 
 def build(*, size=1.0e-3, Lx=0.08, Ly=0.08, gate_width=0.01, tab_length=0.005):
     """Draw the plate into the current gmsh model; return default thicknesses (m)."""
-    occ = gmsh.model.occ
-    plate = occ.addRectangle(0.0, 0.0, 0.0, Lx, Ly)
-    tab = occ.addRectangle(-tab_length, 0.5 * (Ly - gate_width), 0.0, tab_length, gate_width)
-    out, _ = occ.fragment([(2, plate)], [(2, tab)])
-    pts = {name: occ.addPoint(x, y, 0.0) for name, (x, y) in PROBES.items()}
-    occ.synchronize()
-    surfs = [t for d, t in out if d == 2]
-    com = {s: occ.getCenterOfMass(2, s) for s in surfs}
-    s_plate = next(s for s in surfs if com[s][0] > 0)
-    s_tab = next(s for s in surfs if com[s][0] < 0)
-    gmsh.model.mesh.embed(0, list(pts.values()), 2, s_plate)
-    gate = [c for _, c in gmsh.model.getBoundary([(2, s_tab)], oriented=False)
-            if abs(occ.getCenterOfMass(1, c)[0] + tab_length) < 1e-9]
-    gmsh.option.setNumber("Mesh.MeshSizeMin", size)
-    gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-    gmsh.model.addPhysicalGroup(2, [s_plate], name="plate")
-    gmsh.model.addPhysicalGroup(2, [s_tab], name="tab")
-    gmsh.model.addPhysicalGroup(1, gate, name="gate")
-    for name, tag in pts.items():
-        gmsh.model.addPhysicalGroup(0, [tag], name=name)
+    from moldfiber.io.mesh import plate_with_inlet_strip
+
+    plate_with_inlet_strip(Lx=Lx, Ly=Ly, strip_length=tab_length, strip_y0=0.5 * (Ly - gate_width),
+                           strip_width=gate_width, probes=PROBES, size=size, size_min=size, names=("plate", "tab"))
     return dict(THICKNESS)
 
 

@@ -443,6 +443,37 @@ def _build(raw, thickness, src, *, warnings=()) -> CavityMesh:
     return cav
 
 
+def plate_with_inlet_strip(*, Lx, Ly, strip_length, strip_y0, strip_width, probes, size, size_min, names):
+    """Mesh scripts: an ``Lx x Ly`` plate in z = 0 with an inlet strip (a gate tab or a film land)
+    ``strip_length`` long in -x off its edge x = 0, from ``y = strip_y0``, ``strip_width`` wide, drawn into
+    the current gmsh model with the physical surfaces ``names = (plate, strip)``, the curve ``gate``
+    (the strip's outer end) and the probe points (name -> (x, y), m) as mesh nodes. Returns the gate's
+    curve tags (for further groups on the same edge)."""
+    import gmsh
+
+    occ = gmsh.model.occ
+    plate = occ.addRectangle(0.0, 0.0, 0.0, Lx, Ly)
+    strip = occ.addRectangle(-strip_length, strip_y0, 0.0, strip_length, strip_width)
+    out, _ = occ.fragment([(2, plate)], [(2, strip)])
+    pts = {name: occ.addPoint(x, y, 0.0) for name, (x, y) in probes.items()}
+    occ.synchronize()
+    surfs = [t for d, t in out if d == 2]
+    com = {s: occ.getCenterOfMass(2, s) for s in surfs}
+    s_plate = next(s for s in surfs if com[s][0] > 0)
+    s_strip = next(s for s in surfs if com[s][0] < 0)
+    gmsh.model.mesh.embed(0, list(pts.values()), 2, s_plate)
+    gate = [c for _, c in gmsh.model.getBoundary([(2, s_strip)], oriented=False)
+            if abs(occ.getCenterOfMass(1, c)[0] + strip_length) < 1e-9]
+    gmsh.option.setNumber("Mesh.MeshSizeMin", size_min)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+    gmsh.model.addPhysicalGroup(2, [s_plate], name=names[0])
+    gmsh.model.addPhysicalGroup(2, [s_strip], name=names[1])
+    gmsh.model.addPhysicalGroup(1, gate, name=GATE)
+    for name, tag in pts.items():
+        gmsh.model.addPhysicalGroup(0, [tag], name=name)
+    return gate
+
+
 def script_main(build, *, default_size, default_out, doc=None, argv=None, dim=2):
     """Command line of a mesh script: ``python meshes/X.py --size S --out X.msh``.
 
